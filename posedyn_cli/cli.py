@@ -1,0 +1,56 @@
+"""The ``posedyn`` command: a click group whose subcommands call the pipeline stages.
+
+Errors raised by a stage as :class:`~posedyn_cli.errors.PosedynError` end the command with
+a one-line message on stderr and the error's exit code (1 for bad data, 2 for bad usage or
+configuration); click's own usage errors exit with 2.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import click
+
+from posedyn_cli import __version__
+from posedyn_cli.errors import PosedynError
+
+#: Modules of ``posedyn_cli.commands`` that each define a click command named ``command``.
+COMMAND_MODULES = ()
+
+
+class PosedynGroup(click.Group):
+    """A click group that turns posedyn errors into one-line messages and exit codes."""
+
+    def invoke(self, ctx: click.Context) -> object:
+        try:
+            return super().invoke(ctx)
+        except PosedynError as exc:
+            click.echo(f"posedyn: error: {exc}", err=True)
+            sys.exit(exc.exit_code)
+        except KeyboardInterrupt:
+            click.echo("posedyn: interrupted", err=True)
+            sys.exit(130)
+
+
+@click.group(cls=PosedynGroup, context_settings={"help_option_names": ["-h", "--help"],
+                                                  "show_default": True})
+@click.version_option(__version__, prog_name="posedyn")
+def cli() -> None:
+    """Teach a position-controlled arm a contact task from a demonstration.
+
+    The stages read and write files; chain them (see the Makefile):
+
+    \b
+      demo-record --stage 1 -> normals -> demo-record --stage 2
+        -> fit -> plan / reproduce -> compare
+    """
+
+
+for _name in COMMAND_MODULES:
+    cli.add_command(importlib.import_module(f"posedyn_cli.commands.{_name}").command)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    cli(prog_name="posedyn")

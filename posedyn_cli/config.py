@@ -1,0 +1,165 @@
+"""Pipeline configuration files (TOML) with strict validation.
+
+A pipeline file is a TOML document whose tables are read into frozen dataclasses by
+:func:`section`. Every key is checked: an unknown key, a missing required key or a value of
+the wrong type is a :class:`~posedyn_cli.errors.ConfigError` that names the file and the
+dotted key. Modules that own a part of the pipeline define the dataclass for it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import types
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+from posedyn_cli.errors import ConfigError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+T = TypeVar("T")
+
+
+@dataclasses.dataclass(frozen=True)
+class PipelineFile:
+    """A parsed pipeline file: its path, directory (for relative paths) and raw tables."""
+
+    path: Path
+    data: dict[str, Any]
+
+    @property
+    def base_dir(self) -> Path:
+        """Directory that relative paths in the file are resolved against."""
+        return self.path.parent
+
+    def resolve(self, relative: str) -> Path:
+        """Resolve a path written in the file relative to the file's directory."""
+        p = Path(relative)
+        return p if p.is_absolute() else (self.base_dir / p)
+
+    def table(self, dotted: str, required: bool = True) -> dict[str, Any]:
+        """Return the table at ``dotted`` (e.g. ``"control.admittance_a"``)."""
+        node: Any = self.data
+        for part in dotted.split("."):
+            if not isinstance(node, dict) or part not in node:
+                if required:
+                    raise ConfigError(f"missing table [{dotted}]", self.path)
+                return {}
+            node = node[part]
+        if not isinstance(node, dict):
+            raise ConfigError(f"[{dotted}] must be a table", self.path)
+        return node
+
+
+def load_pipeline(path: str | Path) -> PipelineFile:
+    """Parse a pipeline TOML file.
+
+    Raises
+    ------
+    ConfigError
+        If the file is missing or is not valid TOML.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError("no such pipeline file", path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML ({exc})", path) from None
+    return PipelineFile(path=path, data=data)
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", str(tp))
+
+
+def _coerce(value: Any, tp: Any, where: str, path: Path) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        errors = []
+        for a in args:
+            if a is type(None):
+                if value is None:
+                    return None
+                continue
+            try:
+                return _coerce(value, a, where, path)
+            except ConfigError as exc:
+                errors.append(exc)
+        raise errors[0] if errors else ConfigError(f"{where}: invalid value", path)
+    if dataclasses.is_dataclass(tp):
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where} must be a table", path)
+        return _build(tp, value, where, path)
+    if origin in (list, tuple):
+        if not isinstance(value, list):
+            raise ConfigError(f"{where} must be an array", path)
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                raise ConfigError(f"{where} must have {len(args)} elements", path)
+            return tuple(_coerce(v, a, f"{where}[{i}]", path) for i, (v, a) in
+                         enumerate(zip(value, args, strict=True)))
+        item = args[0] if args else Any
+        out = [_coerce(v, item, f"{where}[{i}]", path) for i, v in enumerate(value)]
+        return tuple(out) if origin is tuple else out
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where} must be a table", path)
+        vt = args[1] if len(args) == 2 else Any
+        return {k: _coerce(v, vt, f"{where}.{k}", path) for k, v in value.items()}
+    if tp is Any:
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{where} must be a number, got {value!r}", path)
+        return float(value)
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{where} must be an integer, got {value!r}", path)
+        return value
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where} must be true or false, got {value!r}", path)
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where} must be a string, got {value!r}", path)
+        return value
+    raise TypeError(f"unsupported config type {_type_name(tp)} at {where}")
+
+
+def _build(cls: type[T], table: dict[str, Any], where: str, path: Path) -> T:
+    hints = typing.get_type_hints(cls)
+    known = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(table) - set(known))
+    if unknown:
+        raise ConfigError(
+            f"unknown key {where}.{unknown[0]} (known keys: {', '.join(sorted(known))})", path
+        )
+    kwargs = {}
+    for name, f in known.items():
+        key = f"{where}.{name}"
+        if name in table:
+            kwargs[name] = _coerce(table[name], hints[name], key, path)
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise ConfigError(f"missing key {key}", path)
+    try:
+        return cls(**kwargs)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"[{where}]: {exc}", path) from None
+
+
+def section(pipeline: PipelineFile, dotted: str, cls: type[T], required: bool = True) -> T:
+    """Read the table at ``dotted`` into dataclass ``cls``, checking every key.
+
+    A dataclass may raise ``ValueError`` from ``__post_init__`` to reject a value; the
+    message is reported with the file and the table name.
+    """
+    return _build(cls, pipeline.table(dotted, required=required), dotted, pipeline.path)

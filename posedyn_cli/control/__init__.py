@@ -1,0 +1,1 @@
+"""Admittance controllers, motion controllers, the subtask supervisor and the robot interface."""

@@ -1,0 +1,1 @@
+"""Quaternions, frames and wrench transforms (no robot, no simulator)."""

@@ -1,0 +1,145 @@
+"""Vectorised unit-quaternion operations.
+
+Conventions
+-----------
+- Quaternions are scalar-first ``(w, x, y, z)`` arrays of shape ``(..., 4)``.
+- ``quat_log`` returns the *quaternion* logarithm ``(θ/2)·n`` (half the rotation vector),
+  ``quat_exp`` is its inverse. ``rotvec_from_quat`` / ``quat_from_rotvec`` work with the
+  full rotation vector ``θ·n``.
+- A rotation matrix ``R = matrix_from_quat(q)`` maps vectors of the rotated frame into the
+  reference frame: ``v_ref = R @ v_body``; likewise ``quat_rotate(q, v)``.
+- All functions broadcast over leading axes.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
+
+_EPS = 1e-12
+
+
+def _arr(q: ArrayLike) -> NDArray[np.float64]:
+    return np.asarray(q, dtype=np.float64)
+
+
+def quat_normalize(q: ArrayLike) -> NDArray[np.float64]:
+    """Return ``q / ‖q‖`` along the last axis."""
+    q = _arr(q)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def quat_conj(q: ArrayLike) -> NDArray[np.float64]:
+    """Conjugate ``(w, -x, -y, -z)``; the inverse of a unit quaternion."""
+    q = _arr(q)
+    return q * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_mul(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """Hamilton product ``a ⊗ b`` (apply ``b`` first, then ``a``)."""
+    a = _arr(a)
+    b = _arr(b)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_rotate(q: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
+    """Rotate vectors ``v`` (``(..., 3)``) by unit quaternions ``q``: ``q ⊗ v ⊗ q*``."""
+    q = _arr(q)
+    v = _arr(v)
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def quat_log(q: ArrayLike) -> NDArray[np.float64]:
+    """Quaternion logarithm of unit quaternions: the pure part ``(θ/2)·n``, shape ``(..., 3)``.
+
+    The result is taken on the hemisphere ``w ≥ 0`` so that ``‖log q‖ ≤ π/2``, i.e. the
+    shortest rotation.
+    """
+    q = _arr(q)
+    q = np.where(q[..., :1] < 0.0, -q, q)
+    w = np.clip(q[..., 0], -1.0, 1.0)
+    u = q[..., 1:]
+    s = np.linalg.norm(u, axis=-1)
+    half = np.arctan2(s, w)
+    # sinc-safe factor half/s -> 1 for s -> 0
+    fac = np.where(s > _EPS, half / np.maximum(s, _EPS), 1.0 / np.maximum(w, _EPS))
+    return u * fac[..., None]
+
+
+def quat_exp(u: ArrayLike) -> NDArray[np.float64]:
+    """Quaternion exponential of pure quaternions ``u`` (``(..., 3)``): ``(cos‖u‖, sin‖u‖ û)``."""
+    u = _arr(u)
+    a = np.linalg.norm(u, axis=-1)
+    fac = np.where(a > _EPS, np.sin(a) / np.maximum(a, _EPS), 1.0 - a * a / 6.0)
+    return np.concatenate([np.cos(a)[..., None], u * fac[..., None]], axis=-1)
+
+
+def rotvec_from_quat(q: ArrayLike) -> NDArray[np.float64]:
+    """Rotation vector ``θ·n`` (rad) of unit quaternions, shortest rotation."""
+    return 2.0 * quat_log(q)
+
+
+def quat_from_rotvec(r: ArrayLike) -> NDArray[np.float64]:
+    """Unit quaternion of rotation vectors ``θ·n`` (rad)."""
+    return quat_exp(0.5 * _arr(r))
+
+
+def quat_power(q: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
+    """``q^t = exp(t · log q)``: the rotation scaled by ``t`` along its shortest path."""
+    t = _arr(t)
+    return quat_exp(quat_log(q) * t[..., None] if t.ndim else quat_log(q) * t)
+
+
+def quat_slerp(q0: ArrayLike, q1: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
+    """Spherical linear interpolation from ``q0`` (t=0) to ``q1`` (t=1) on the short arc."""
+    q0 = _arr(q0)
+    rel = quat_mul(quat_conj(q0), q1)
+    return quat_mul(q0, quat_power(rel, t))
+
+
+def angular_distance(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """Rotation angle (rad, in ``[0, π]``) between unit quaternions ``a`` and ``b``."""
+    rel = quat_mul(quat_conj(a), b)
+    return 2.0 * np.arctan2(np.linalg.norm(rel[..., 1:], axis=-1), np.abs(rel[..., 0]))
+
+
+def make_continuous(q: ArrayLike) -> NDArray[np.float64]:
+    """Flip signs along axis 0 so that consecutive quaternions satisfy ``q_i · q_{i-1} ≥ 0``."""
+    q = _arr(q).copy()
+    if q.shape[0] < 2:
+        return q
+    dots = np.einsum("ij,ij->i", q[1:], q[:-1])
+    # cumulative parity of sign flips
+    flips = np.cumprod(np.where(dots < 0.0, -1.0, 1.0))
+    q[1:] *= flips[:, None]
+    return q
+
+
+def matrix_from_quat(q: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrices ``(..., 3, 3)`` of unit quaternions (via SciPy)."""
+    q = _arr(q)
+    flat = q.reshape(-1, 4)
+    m = Rotation.from_quat(flat, scalar_first=True).as_matrix()
+    return m.reshape(q.shape[:-1] + (3, 3))
+
+
+def quat_from_matrix(m: ArrayLike) -> NDArray[np.float64]:
+    """Unit quaternions (``w ≥ 0``) of rotation matrices ``(..., 3, 3)`` (via SciPy)."""
+    m = _arr(m)
+    flat = m.reshape(-1, 3, 3)
+    q = Rotation.from_matrix(flat).as_quat(scalar_first=True, canonical=True)
+    return q.reshape(m.shape[:-2] + (4,))

@@ -1,0 +1,1 @@
+"""File contracts: trajectory Parquet files, model files, atomic writes."""

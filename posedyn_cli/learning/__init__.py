@@ -1,0 +1,1 @@
+"""Learning: diffeomorphic matching, the pose DS, the DMP baseline, playback (no robot)."""

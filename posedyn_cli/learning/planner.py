@@ -1,0 +1,61 @@
+"""The step interface every planner offers (DS, DMP, offline playback).
+
+A planner is reset at a pose, then stepped once per control period with the *measured*
+pose. A time-invariant planner (the DS) uses the measured pose and ignores time; a
+time-driven one (DMP, playback) advances its phase by ``dt`` whatever the pose does —
+that difference is what the comparison shows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class PlannerStep:
+    """The output of one planner step, all in {B}.
+
+    Attributes
+    ----------
+    linear_velocity : ndarray, shape (3,)
+        Desired tool-tip velocity, m/s.
+    angular_velocity : ndarray, shape (3,)
+        Desired angular velocity (world frame), rad/s.
+    position : ndarray, shape (3,)
+        Desired pose one period ahead: position, m.
+    quaternion : ndarray, shape (4,)
+        Desired pose one period ahead: orientation, unit ``(w, x, y, z)``.
+    demo_index : float
+        Progress expressed as a (fractional) demo sample index, 0 … N−1; it selects the
+        desired force of eq. 13.
+    done : bool
+        Whether the planner considers the goal reached.
+    """
+
+    linear_velocity: np.ndarray
+    angular_velocity: np.ndarray
+    position: np.ndarray
+    quaternion: np.ndarray
+    demo_index: float
+    done: bool
+
+
+class Planner(Protocol):
+    """One consistent step API across DS, DMP and offline playback."""
+
+    name: str
+
+    def reset(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """Start a new rollout from the given pose (time-driven planners restart their phase)."""
+        ...
+
+    def step(self, position: np.ndarray, quaternion: np.ndarray, dt: float) -> PlannerStep:
+        """Advance one period of ``dt`` seconds from the measured pose."""
+        ...
+
+    def desired_force(self, demo_index: float) -> float:
+        """Demonstrated normal force (N, smoothed) at the demo sample nearest ``demo_index``."""
+        ...
