@@ -1,0 +1,88 @@
+"""Admittance controllers A (6-D, eqs. 1–3) and B (1-D along the tool axis, eq. 6).
+
+Both integrate ``M ξ̈ + B ξ̇ = F`` with the explicit scheme of eq. 3::
+
+    ξ̇(k) = ξ̇(k−1) + dt · (F(k) − B ξ̇(k−1)) / M
+
+and return the commanded velocity ξ̇(k); the caller adds ``dt · ξ̇(k)`` to the *measured*
+pose (eq. 3, first line). The wrench must already be in the frame the velocity is wanted
+in (eq. 2 moves the flange-sensor reading to {B}: see
+:func:`posedyn_cli.geometry.wrench.transform_wrench`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class AdmittanceParams:
+    """Diagonal mass and damping of a 6-D admittance (paper §3.1 defaults).
+
+    Attributes
+    ----------
+    mass : tuple of 6 floats
+        kg for the linear axes, kg·m² for the angular ones.
+    damping : tuple of 6 floats
+        N·s/m and N·m·s/rad.
+    """
+
+    mass: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    damping: tuple[float, float, float, float, float, float] = (0.3, 0.3, 0.3, 0.03, 0.03, 0.03)
+
+    def __post_init__(self) -> None:
+        if len(self.mass) != 6 or len(self.damping) != 6:
+            raise ValueError("mass and damping need 6 values each")
+        if min(self.mass) <= 0 or min(self.damping) < 0:
+            raise ValueError("mass must be > 0 and damping ≥ 0")
+
+
+@dataclass
+class Admittance6D:
+    """Admittance controller A: wrench in {B} → commanded twist ``[v, ω]`` in {B}."""
+
+    params: AdmittanceParams = field(default_factory=AdmittanceParams)
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(6))
+
+    def reset(self, velocity: np.ndarray | None = None) -> None:
+        """Set the remembered commanded twist (zero by default)."""
+        self.velocity = np.zeros(6) if velocity is None else np.asarray(velocity, float).copy()
+
+    def update(self, wrench: np.ndarray, dt: float) -> np.ndarray:
+        """One step of eq. 3; returns the new commanded twist (a copy)."""
+        m = np.asarray(self.params.mass)
+        b = np.asarray(self.params.damping)
+        self.velocity = self.velocity + dt * (np.asarray(wrench, float) - b * self.velocity) / m
+        return self.velocity.copy()
+
+
+@dataclass(frozen=True)
+class Admittance1DParams:
+    """Mass (kg) and damping (N·s/m) of the 1-D admittance B (paper: m = 1, b = 0.3)."""
+
+    mass: float = 1.0
+    damping: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.mass <= 0 or self.damping < 0:
+            raise ValueError("mass must be > 0 and damping ≥ 0")
+
+
+@dataclass
+class Admittance1D:
+    """Admittance controller B: force along the tool z axis → commanded speed along it."""
+
+    params: Admittance1DParams = field(default_factory=Admittance1DParams)
+    velocity: float = 0.0
+
+    def reset(self, velocity: float = 0.0) -> None:
+        """Set the remembered commanded speed."""
+        self.velocity = float(velocity)
+
+    def update(self, force: float, dt: float) -> float:
+        """One step of eq. 6 discretised like eq. 3; returns the commanded speed, m/s."""
+        p = self.params
+        self.velocity += dt * (float(force) - p.damping * self.velocity) / p.mass
+        return self.velocity

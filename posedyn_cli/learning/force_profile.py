@@ -1,0 +1,56 @@
+"""The demonstrated normal force, smoothed with a cubic smoothing spline (paper §3.1).
+
+The raw demo force is jittery (sensor noise, the operator's hand); the desired force of
+eq. 13 is looked up on its smoothed version at the demo sample nearest the current pose.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import make_smoothing_spline
+
+
+@dataclass(frozen=True)
+class ForceProfile:
+    """Smoothed normal force per demo sample.
+
+    Attributes
+    ----------
+    values : ndarray, shape (N,)
+        Smoothed normal contact force at each demo sample, N (positive when pressing).
+    raw : ndarray, shape (N,)
+        The measured force it was fitted to.
+    lam : float
+        Smoothing parameter of the spline (chosen by generalised cross-validation when
+        not given).
+    """
+
+    values: np.ndarray
+    raw: np.ndarray
+    lam: float
+
+    @classmethod
+    def fit(cls, t: np.ndarray, force: np.ndarray, lam: float | None = None) -> ForceProfile:
+        """Fit a cubic smoothing spline ``force(t)`` and evaluate it at the samples.
+
+        Parameters
+        ----------
+        t : ndarray, shape (N,)
+            Strictly increasing sample times, s.
+        force : ndarray, shape (N,)
+            Measured normal force, N.
+        lam : float, optional
+            Smoothing parameter (larger is smoother); ``None`` selects it by GCV.
+        """
+        t = np.asarray(t, dtype=np.float64)
+        force = np.asarray(force, dtype=np.float64)
+        spline = make_smoothing_spline(t, force, lam=lam)
+        used = float(lam) if lam is not None else float("nan")
+        return cls(values=np.asarray(spline(t)), raw=force.copy(), lam=used)
+
+    def at_index(self, index: float) -> float:
+        """Smoothed force at the demo sample nearest the (fractional) ``index``."""
+        i = int(np.clip(np.rint(index), 0, len(self.values) - 1))
+        return float(self.values[i])
