@@ -1,0 +1,389 @@
+"""Errors against the demonstration and the per-run metrics of ``compare`` (DESIGN.md §7).
+
+The demo path is the polyline through the demo's tool-tip positions (in {B}); its
+orientation between two samples is the slerp of theirs. A pose is projected onto the path
+at the nearest point of the segments beside its nearest samples (a KD-tree finds those),
+so the sample spacing sets no error floor. The projection also gives the *arc parameter*:
+the demo path length, m, from the demo's first sample to the projected point; coverage and
+resume distances are measured in it.
+
+Units are SI throughout (m, rad, N, s); reports convert to mm and degrees.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from posedyn_cli.geometry.quaternion import angular_distance, make_continuous, quat_slerp
+from posedyn_cli.io.run_dir import Subtask
+from posedyn_cli.io.trajectory import POSITION_COLUMNS, QUATERNION_COLUMNS, Trajectory
+
+#: Nearest demo samples whose adjacent segments are searched for the nearest point.
+_CANDIDATE_SAMPLES = 4
+
+
+@dataclass(frozen=True)
+class PathProjection:
+    """Nearest points on the demo polyline, one per query point.
+
+    Attributes
+    ----------
+    distance : ndarray, shape (M,)
+        Distance to the path, m.
+    segment : ndarray of int, shape (M,)
+        Index ``j`` of the segment from demo sample ``j`` to ``j + 1``.
+    fraction : ndarray, shape (M,)
+        Position along that segment, 0 … 1.
+    arc : ndarray, shape (M,)
+        Arc parameter of the nearest point: path length from the first demo sample, m.
+    point : ndarray, shape (M, 3)
+        The nearest points, {B}, m.
+    """
+
+    distance: NDArray[np.float64]
+    segment: NDArray[np.int64]
+    fraction: NDArray[np.float64]
+    arc: NDArray[np.float64]
+    point: NDArray[np.float64]
+
+    @property
+    def sample_index(self) -> NDArray[np.float64]:
+        """Fractional demo sample index ``segment + fraction``."""
+        return self.segment + self.fraction
+
+
+class DemoPath:
+    """The demonstration as a polyline with slerped orientations, for fast projections.
+
+    Parameters
+    ----------
+    positions : array_like, shape (N, 3)
+        Demo tool-tip positions in {B}, m; N ≥ 2.
+    quaternions : array_like, shape (N, 4), optional
+        Demo orientations in {B}, unit ``(w, x, y, z)``; made hemisphere-continuous.
+    """
+
+    def __init__(self, positions: ArrayLike, quaternions: ArrayLike | None = None) -> None:
+        p = np.asarray(positions, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
+            raise ValueError(f"demo positions must have shape (N>=2, 3), got {p.shape}")
+        self.positions = p
+        self.quaternions = None
+        if quaternions is not None:
+            q = np.asarray(quaternions, dtype=np.float64)
+            if q.shape != (len(p), 4):
+                raise ValueError(f"demo quaternions must have shape ({len(p)}, 4), got {q.shape}")
+            self.quaternions = make_continuous(q / np.linalg.norm(q, axis=1, keepdims=True))
+        self._seg = np.diff(p, axis=0)
+        self._seg_len2 = np.einsum("ij,ij->i", self._seg, self._seg)
+        self.segment_lengths = np.sqrt(self._seg_len2)
+        self.arc = np.concatenate([[0.0], np.cumsum(self.segment_lengths)])
+        self._tree = cKDTree(p)
+
+    @classmethod
+    def from_trajectory(cls, demo: Trajectory) -> DemoPath:
+        """Build from a demo trajectory (positions and orientations)."""
+        return cls(demo.positions, demo.quaternions)
+
+    @property
+    def length(self) -> float:
+        """Total path length, m."""
+        return float(self.arc[-1])
+
+    def project(self, points: ArrayLike) -> PathProjection:
+        """Project points (shape (M, 3), {B}, m) onto the path (see the module docstring)."""
+        x = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        n = len(self.positions)
+        k = min(_CANDIDATE_SAMPLES, n)
+        _, idx = self._tree.query(x, k=k)
+        idx = np.asarray(idx).reshape(len(x), k)
+        seg = np.clip(np.concatenate([idx - 1, idx], axis=1), 0, n - 2)  # (M, 2k)
+        a = self.positions[seg]
+        d = self._seg[seg]
+        l2 = self._seg_len2[seg]
+        rel = x[:, None, :] - a
+        u = np.divide(np.einsum("mkj,mkj->mk", rel, d), l2, out=np.zeros_like(l2), where=l2 > 0)
+        u = np.clip(u, 0.0, 1.0)
+        foot = a + u[..., None] * d
+        dist = np.linalg.norm(x[:, None, :] - foot, axis=2)
+        best = np.argmin(dist, axis=1)
+        rows = np.arange(len(x))
+        s = seg[rows, best]
+        f = u[rows, best]
+        return PathProjection(
+            distance=dist[rows, best],
+            segment=s.astype(np.int64),
+            fraction=f,
+            arc=self.arc[s] + f * self.segment_lengths[s],
+            point=foot[rows, best],
+        )
+
+    def orientation_at(self, segment: ArrayLike, fraction: ArrayLike) -> NDArray[np.float64]:
+        """Demo orientation slerped at ``fraction`` along ``segment``, shape (M, 4)."""
+        if self.quaternions is None:
+            raise ValueError("this DemoPath has no orientations")
+        s = np.asarray(segment, dtype=np.int64)
+        return quat_slerp(self.quaternions[s], self.quaternions[s + 1], np.asarray(fraction))
+
+    def errors(
+        self, positions: ArrayLike, quaternions: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Position error (m), orientation error (rad) and arc parameter (m) of poses."""
+        proj = self.project(positions)
+        q = np.asarray(quaternions, dtype=np.float64).reshape(-1, 4)
+        ori = angular_distance(self.orientation_at(proj.segment, proj.fraction), q)
+        return proj.distance, ori, proj.arc
+
+
+def path_errors(
+    positions: ArrayLike,
+    quaternions: ArrayLike,
+    demo_positions: ArrayLike,
+    demo_quaternions: ArrayLike,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Errors of poses against the demo path.
+
+    Parameters
+    ----------
+    positions : array_like, shape (M, 3)
+        Tool-tip positions in {B}, m.
+    quaternions : array_like, shape (M, 4)
+        Tool orientations in {B}, unit ``(w, x, y, z)``.
+    demo_positions, demo_quaternions : array_like, shapes (N, 3), (N, 4)
+        The demonstration, N ≥ 2.
+
+    Returns
+    -------
+    pos_err : ndarray, shape (M,)
+        Distance to the nearest point of the demo polyline, m.
+    ori_err : ndarray, shape (M,)
+        Angle to the demo orientation slerped at that point, rad, in [0, π].
+    arc_param : ndarray, shape (M,)
+        Demo path length from its first sample to that point, m.
+    """
+    return DemoPath(demo_positions, demo_quaternions).errors(positions, quaternions)
+
+
+@dataclass(frozen=True)
+class MetricSettings:
+    """Thresholds of the run metrics (the optional ``[metrics]`` pipeline table).
+
+    Attributes
+    ----------
+    contact_force : float
+        Normal force (N) at and above which a sample counts as in contact (paper: 3 N).
+    settle_time : float
+        Time (s) after each contact onset left out of the maximum force error (paper: 0.5 s).
+    completion_tolerance : float
+        Distance (m) of the final tool tip to the demo end point that counts as completed.
+    coverage_tolerance : float
+        A contact sample farther than this (m) from the demo path does not count as
+        traversing it.
+    max_arc_step : float
+        Arc-parameter jumps (m) between consecutive samples larger than this are not counted
+        as traversed (the projection jumped between nearby parts of the path).
+    """
+
+    contact_force: float = 3.0
+    settle_time: float = 0.5
+    completion_tolerance: float = 0.003
+    coverage_tolerance: float = 0.005
+    max_arc_step: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("contact_force", "completion_tolerance", "coverage_tolerance",
+                     "max_arc_step"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+        if not self.settle_time >= 0:
+            raise ValueError(f"settle_time must be >= 0, got {self.settle_time!r}")
+
+
+def _rms(v: NDArray[np.float64]) -> float:
+    return float(np.sqrt(np.mean(v * v))) if v.size else math.nan
+
+
+def _max(v: NDArray[np.float64]) -> float:
+    return float(np.max(v)) if v.size else math.nan
+
+
+def covered_length(arc: ArrayLike, valid: ArrayLike, max_step: float) -> float:
+    """Length (m) of the union of arc intervals swept between consecutive valid samples.
+
+    Parameters
+    ----------
+    arc : array_like, shape (M,)
+        Arc parameter of each sample, m.
+    valid : array_like of bool, shape (M,)
+        Whether each sample counts (in contact, on the path).
+    max_step : float
+        Intervals longer than this (m) are left out.
+    """
+    s = np.asarray(arc, dtype=np.float64)
+    ok = np.asarray(valid, dtype=bool)
+    pair = ok[1:] & ok[:-1]
+    lo = np.minimum(s[1:], s[:-1])[pair]
+    hi = np.maximum(s[1:], s[:-1])[pair]
+    keep = (hi - lo) <= max_step
+    lo, hi = lo[keep], hi[keep]
+    if lo.size == 0:
+        return 0.0
+    order = np.argsort(lo, kind="stable")
+    lo, hi = lo[order], hi[order]
+    prev = np.concatenate([[-np.inf], np.maximum.accumulate(hi)[:-1]])
+    return float(np.sum(np.maximum(0.0, hi - np.maximum(lo, prev))))
+
+
+def _segment_starts(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
+    prev = np.concatenate([[False], mask[:-1]])
+    return np.flatnonzero(mask & ~prev)
+
+
+def compute_run_metrics(
+    run_df: pd.DataFrame,
+    events_df: pd.DataFrame,
+    demo: Trajectory,
+    settings: MetricSettings | None = None,
+) -> dict[str, Any]:
+    """The task metrics of one run (DESIGN.md §7), JSON-ready (NaN where undefined).
+
+    Parameters
+    ----------
+    run_df : pandas.DataFrame
+        ``run.parquet``'s columns (at least ``t x y z qw qx qy qz fd fn subtask``).
+    events_df : pandas.DataFrame
+        ``events.parquet``'s columns; a row whose ``to_subtask`` is INTERACTION is a grab,
+        one whose ``from_subtask`` is INTERACTION a release.
+    demo : Trajectory
+        The demonstration the run reproduces (demo 2), poses in {B}.
+    settings : MetricSettings, optional
+        Thresholds (defaults: the paper's).
+
+    Returns
+    -------
+    dict
+        ``duration_s``; ``execute_time_s``; over the samples of subtask EXECUTE (entered on
+        contact; a loss of contact inside it still counts): ``position_rmse_m``,
+        ``position_max_m``, ``orientation_rmse_rad``, ``orientation_max_rad``,
+        ``force_rmse_n``, ``force_bias_n`` (mean of fn − fd) and ``max_force_error_n``
+        (max |fn − fd| leaving out the first ``settle_time`` after *each* entry into
+        EXECUTE, so recontacts after an interaction are treated like the first contact);
+        ``contact_onsets``, ``first_contact_time_s``, ``max_impact_force_n`` (max fn within
+        ``settle_time`` of an onset) and ``impact_ratio`` (that over the max fd there);
+        ``final_distance_m`` and ``completed`` (within ``completion_tolerance`` of the demo's
+        last position); ``coverage`` (share of the demo path length, 0 … 1, covered by the
+        arc parameter between consecutive EXECUTE samples in contact and on the path);
+        ``interactions`` (per grab: times, arc parameters of grab, release and recontact,
+        ``resume_distance_m`` = arc at recontact − arc at release, positive forward along
+        the demo, NaN when the run ended before recontact), ``resume_distances_m`` and
+        ``resume_distance_max_m`` (max |resume distance|).
+    """
+    st = settings or MetricSettings()
+    path = DemoPath.from_trajectory(demo)
+    t = run_df["t"].to_numpy(np.float64)
+    pos = run_df[list(POSITION_COLUMNS)].to_numpy(np.float64)
+    quat = run_df[list(QUATERNION_COLUMNS)].to_numpy(np.float64)
+    fn = run_df["fn"].to_numpy(np.float64)
+    fd = run_df["fd"].to_numpy(np.float64)
+    sub = run_df["subtask"].to_numpy(np.int64)
+    n = len(t)
+    if n == 0:
+        raise ValueError("run_df has no rows")
+    pos_err, ori_err, arc = path.errors(pos, quat)
+    dt = np.diff(t)
+    step = np.concatenate([dt, [np.median(dt) if dt.size else 0.0]])
+
+    execute = sub == int(Subtask.EXECUTE)
+    starts = _segment_starts(execute)
+    flag = np.zeros(n, dtype=np.int64)
+    flag[starts] = 1
+    seg_id = np.cumsum(flag)  # 1-based number of the EXECUTE entry each sample follows
+    since_onset = np.full(n, np.inf)
+    if starts.size:
+        since_onset = np.where(seg_id > 0, t - t[starts[np.maximum(seg_id - 1, 0)]], np.inf)
+    settled = execute & (since_onset >= st.settle_time)
+    window = execute & (since_onset < st.settle_time)
+    ferr = fn - fd
+
+    impact = math.nan
+    impact_ratio = math.nan
+    if window.any():
+        impact = float(np.max(fn[window]))
+        ratios = []
+        for i0 in starts:
+            w = window & (seg_id == seg_id[i0])
+            fdmax = float(np.max(fd[w]))
+            if fdmax > 0:
+                ratios.append(float(np.max(fn[w])) / fdmax)
+        impact_ratio = max(ratios) if ratios else math.nan
+
+    on_path = execute & (fn >= st.contact_force) & (pos_err <= st.coverage_tolerance)
+    coverage = (covered_length(arc, on_path, st.max_arc_step) / path.length
+                if path.length > 0 else math.nan)
+
+    final_distance = float(np.linalg.norm(pos[-1] - path.positions[-1]))
+    interactions = _interactions(t, arc, events_df)
+    resume = [i["resume_distance_m"] for i in interactions]
+    finite = [abs(r) for r in resume if math.isfinite(r)]
+    return {
+        "duration_s": float(t[-1] - t[0]),
+        "n_samples": int(n),
+        "execute_time_s": float(np.sum(step[execute])),
+        "position_rmse_m": _rms(pos_err[execute]),
+        "position_max_m": _max(pos_err[execute]),
+        "orientation_rmse_rad": _rms(ori_err[execute]),
+        "orientation_max_rad": _max(ori_err[execute]),
+        "force_rmse_n": _rms(ferr[execute]),
+        "force_bias_n": float(np.mean(ferr[execute])) if execute.any() else math.nan,
+        "max_force_error_n": _max(np.abs(ferr[settled])),
+        "contact_onsets": int(starts.size),
+        "first_contact_time_s": float(t[starts[0]] - t[0]) if starts.size else math.nan,
+        "max_impact_force_n": impact,
+        "impact_ratio": impact_ratio,
+        "final_distance_m": final_distance,
+        "completed": bool(final_distance <= st.completion_tolerance),
+        "coverage": coverage,
+        "demo_length_m": path.length,
+        "n_interactions": len(interactions),
+        "interactions": interactions,
+        "resume_distances_m": resume,
+        "resume_distance_max_m": max(finite) if finite else math.nan,
+    }
+
+
+def _interactions(t: NDArray[np.float64], arc: NDArray[np.float64],
+                  events: pd.DataFrame) -> list[dict[str, float]]:
+    """Pair grabs with releases and the next entry into EXECUTE (see compute_run_metrics)."""
+    inter = int(Subtask.INTERACTION)
+    ev = events.sort_values("t", kind="stable")
+    et = ev["t"].to_numpy(np.float64)
+    frm = ev["from_subtask"].to_numpy(np.int64)
+    to = ev["to_subtask"].to_numpy(np.int64)
+
+    def arc_at(time: float) -> float:
+        i = min(int(np.searchsorted(t, time, side="left")), len(t) - 1)
+        return float(arc[i])
+
+    out: list[dict[str, float]] = []
+    for g in np.flatnonzero((to == inter) & (frm != inter)):
+        t_grab = float(et[g])
+        rel = np.flatnonzero((frm == inter) & (et >= t_grab))
+        t_rel = float(et[rel[0]]) if rel.size else math.nan
+        rec = np.flatnonzero((to == int(Subtask.EXECUTE)) & (et > t_rel)) if rel.size else rel
+        t_rec = float(et[rec[0]]) if rec.size else math.nan
+        s_grab = arc_at(t_grab)
+        s_rel = arc_at(t_rel) if rel.size else math.nan
+        s_rec = arc_at(t_rec) if rec.size else math.nan
+        out.append({
+            "t_grab_s": t_grab, "t_release_s": t_rel, "t_recontact_s": t_rec,
+            "arc_grab_m": s_grab, "arc_release_m": s_rel, "arc_recontact_m": s_rec,
+            "resume_distance_m": s_rec - s_rel,
+        })
+    return out
