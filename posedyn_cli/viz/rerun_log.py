@@ -1,0 +1,355 @@
+"""Write a run as a Rerun recording (``run.rrd``) without a viewer, and summarise one.
+
+Entities (all positions in {B} = ``world``, m; timeline ``sim_time``, a duration in s):
+
+- ``world`` — view coordinates right-handed, z up (static).
+- ``world/mold`` — the mold mesh placed in {B} (static).
+- ``world/demo`` — the demo path as a line strip (static).
+- ``world/run/measured_path`` — the whole measured tool-tip path (static).
+- ``world/tool`` and ``world/commanded`` — measured and commanded tool poses
+  (Transform3D with axes) over time; ``world/tip`` — the tool tip coloured by subtask.
+- ``world/arm`` — the arm as a line strip through its link origins over time (if given).
+- ``plots/force/measured``, ``plots/force/desired``, ``plots/force/error`` — N.
+- ``plots/error/position_mm``, ``plots/error/orientation_deg`` — the pose errors against the
+  demo path (:mod:`posedyn_cli.metrics`).
+- ``events`` — the events as a text log.
+
+Everything time-varying is sent with ``send_columns`` (one call per entity). The stored
+blueprint opens the viewer on the 3-D scene, the force plot, the error plot and the event
+log. Rerun wants quaternions as ``(x, y, z, w)``: the conversion happens here only.
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import rerun as rr
+import rerun.blueprint as rrb
+import trimesh
+from numpy.typing import ArrayLike, NDArray
+
+from posedyn_cli.errors import DataError
+from posedyn_cli.io.atomic import atomic_path
+from posedyn_cli.io.run_dir import SUBTASK_NAMES, Subtask
+from posedyn_cli.io.trajectory import POSITION_COLUMNS, QUATERNION_COLUMNS, Trajectory
+from posedyn_cli.metrics import DemoPath
+
+TIMELINE = "sim_time"
+APPLICATION_ID = "posedyn"
+
+_SUBTASK_COLORS: dict[int, tuple[int, int, int]] = {
+    int(Subtask.REACH): (70, 130, 230),
+    int(Subtask.EXECUTE): (40, 180, 90),
+    int(Subtask.INTERACTION): (240, 140, 30),
+    int(Subtask.DONE): (150, 150, 150),
+}
+_OTHER_COLOR = (200, 60, 200)
+
+
+@dataclass(frozen=True)
+class MoldMesh:
+    """A triangle mesh of the mold in {B}.
+
+    Attributes
+    ----------
+    vertices : ndarray, shape (V, 3)
+        Vertex positions in {B}, m.
+    faces : ndarray of int, shape (F, 3)
+        Vertex indices of each triangle.
+    normals : ndarray, shape (V, 3)
+        Unit vertex normals.
+    """
+
+    vertices: NDArray[np.float64]
+    faces: NDArray[np.int64]
+    normals: NDArray[np.float64]
+
+
+def load_mold_mesh(stl: str | Path, position: ArrayLike) -> MoldMesh:
+    """Load the mold STL (in {M}, m) and place it in {B} ({M} axes are parallel to {B}'s).
+
+    Parameters
+    ----------
+    stl : path-like
+        The mold STL file.
+    position : array_like, shape (3,)
+        Origin of {M} in {B}, m (the pipeline's ``[mold].position``).
+
+    Raises
+    ------
+    DataError
+        If the file is missing or holds no triangles.
+    """
+    stl = Path(stl)
+    if not stl.is_file():
+        raise DataError("no such mold file", stl)
+    try:
+        mesh = trimesh.load(stl, force="mesh")
+    except Exception as exc:  # trimesh raises many types for bad files
+        raise DataError(f"cannot read the mesh ({type(exc).__name__}: {exc})", stl) from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise DataError("holds no triangles", stl)
+    offset = np.asarray(position, dtype=np.float64).reshape(3)
+    return MoldMesh(
+        vertices=np.asarray(mesh.vertices, dtype=np.float64) + offset,
+        faces=np.asarray(mesh.faces, dtype=np.int64),
+        normals=np.asarray(mesh.vertex_normals, dtype=np.float64),
+    )
+
+
+def default_blueprint() -> rrb.Blueprint:
+    """The stored layout: 3-D scene left; force plot, error plot and event log right."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial3DView(origin="world", name="cell"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="plots/force", name="normal force (N)"),
+                rrb.TimeSeriesView(origin="plots/error", name="pose error (mm, deg)"),
+                rrb.TextLogView(origin="events", name="events"),
+            ),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=True,
+    )
+
+
+def _xyzw(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    return np.ascontiguousarray(q[:, [1, 2, 3, 0]])
+
+
+def _event_lines(events: pd.DataFrame) -> tuple[list[str], list[str]]:
+    def name(code: int) -> str:
+        return SUBTASK_NAMES.get(int(code), str(int(code)))
+
+    texts, levels = [], []
+    for row in events.itertuples(index=False):
+        if int(row.from_subtask) >= 0 or int(row.to_subtask) >= 0:
+            text = f"{row.kind}: {name(row.from_subtask)} -> {name(row.to_subtask)}"
+        else:
+            text = str(row.kind)
+        if row.reason:
+            text += f" ({row.reason})"
+        if row.detail:
+            text += f" {row.detail}"
+        texts.append(text)
+        levels.append("ERROR" if row.kind == "abort" else "INFO")
+    return texts, levels
+
+
+def write_run_rrd(
+    path: str | Path,
+    run_df: pd.DataFrame,
+    events: pd.DataFrame,
+    demo: Trajectory | None = None,
+    mold: MoldMesh | None = None,
+    arm_points: ArrayLike | None = None,
+    recording_name: str | None = None,
+    properties: Mapping[str, str] | None = None,
+) -> Path:
+    """Write a run as a Rerun recording file with a stored blueprint (atomically).
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.rrd`` file to write.
+    run_df : pandas.DataFrame
+        ``run.parquet``'s columns (:mod:`posedyn_cli.io.run_dir`); ``t`` becomes ``sim_time``.
+    events : pandas.DataFrame
+        ``events.parquet``'s columns.
+    demo : Trajectory, optional
+        The demonstration: drawn as a path, and the pose errors are plotted against it.
+    mold : MoldMesh, optional
+        The mold mesh in {B} (:func:`load_mold_mesh`).
+    arm_points : array_like, shape (N, L, 3), optional
+        Positions in {B} of the arm's L link origins (base to tool tip) at each run row.
+    recording_name : str, optional
+        Name shown in the viewer (e.g. ``"ds / nominal / seed 3"``).
+    properties : mapping of str to str, optional
+        Extra facts stored as static text under ``run/info``.
+
+    Returns
+    -------
+    Path
+        The file written.
+    """
+    t = run_df["t"].to_numpy(np.float64)
+    pos = run_df[list(POSITION_COLUMNS)].to_numpy(np.float64)
+    quat = run_df[list(QUATERNION_COLUMNS)].to_numpy(np.float64)
+    cpos = run_df[["cx", "cy", "cz"]].to_numpy(np.float64)
+    cquat = run_df[["cqw", "cqx", "cqy", "cqz"]].to_numpy(np.float64)
+    fn = run_df["fn"].to_numpy(np.float64)
+    fd = run_df["fd"].to_numpy(np.float64)
+    sub = run_df["subtask"].to_numpy(np.int64)
+    arm = None
+    if arm_points is not None:
+        arm = np.asarray(arm_points, dtype=np.float64)
+        if arm.ndim != 3 or arm.shape[0] != len(t) or arm.shape[2] != 3:
+            raise ValueError(f"arm_points must have shape ({len(t)}, L, 3), got {arm.shape}")
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        rec = rr.RecordingStream(APPLICATION_ID, recording_id=uuid.uuid4(), send_properties=True)
+        rec.save(tmp, default_blueprint=default_blueprint())
+        if recording_name:
+            rec.send_recording_name(recording_name)
+        _log_static(rec, demo, mold, pos, properties)
+        times = rr.TimeColumn(TIMELINE, duration=t)
+        rec.send_columns("world/tool", [times],
+                         rr.Transform3D.columns(translation=pos, quaternion=_xyzw(quat)))
+        rec.send_columns("world/commanded", [times],
+                         rr.Transform3D.columns(translation=cpos, quaternion=_xyzw(cquat)))
+        colors = np.array([_SUBTASK_COLORS.get(int(s), _OTHER_COLOR) for s in range(5)] +
+                          [_OTHER_COLOR], dtype=np.uint8)
+        rec.send_columns("world/tip", [times],
+                         rr.Points3D.columns(positions=pos, colors=colors[np.clip(sub, 0, 5)]))
+        if arm is not None:
+            rec.send_columns("world/arm", [times], rr.LineStrips3D.columns(strips=arm))
+        rec.send_columns("plots/force/measured", [times], rr.Scalars.columns(scalars=fn))
+        rec.send_columns("plots/force/desired", [times], rr.Scalars.columns(scalars=fd))
+        rec.send_columns("plots/force/error", [times], rr.Scalars.columns(scalars=fn - fd))
+        if demo is not None:
+            pos_err, ori_err, _ = DemoPath.from_trajectory(demo).errors(pos, quat)
+            rec.send_columns("plots/error/position_mm", [times],
+                             rr.Scalars.columns(scalars=pos_err * 1e3))
+            rec.send_columns("plots/error/orientation_deg", [times],
+                             rr.Scalars.columns(scalars=np.degrees(ori_err)))
+        if len(events):
+            texts, levels = _event_lines(events)
+            rec.send_columns("events",
+                             [rr.TimeColumn(TIMELINE, duration=events["t"].to_numpy(np.float64))],
+                             rr.TextLog.columns(text=texts, level=levels))
+        rec.flush()
+        rec.disconnect()
+    return path
+
+
+def _log_static(rec: rr.RecordingStream, demo: Trajectory | None, mold: MoldMesh | None,
+                pos: NDArray[np.float64], properties: Mapping[str, str] | None) -> None:
+    rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+    if mold is not None:
+        rec.log("world/mold", rr.Mesh3D(vertex_positions=mold.vertices,
+                                        triangle_indices=mold.faces,
+                                        vertex_normals=mold.normals,
+                                        albedo_factor=(180, 170, 150, 255)), static=True)
+    if demo is not None:
+        rec.log("world/demo", rr.LineStrips3D([demo.positions], colors=[(230, 60, 60)],
+                                              radii=[0.0008]), static=True)
+    rec.log("world/run/measured_path", rr.LineStrips3D([pos], colors=[(40, 180, 90)],
+                                                       radii=[0.0005]), static=True)
+    rec.log("world/tool", rr.TransformAxes3D(0.04), static=True)
+    rec.log("world/commanded", rr.TransformAxes3D(0.02), static=True)
+    rec.log("world/tip", rr.Points3D.from_fields(radii=[0.003]), static=True)
+    for entity, name, color in (
+        ("plots/force/measured", "measured fn", (40, 180, 90)),
+        ("plots/force/desired", "desired fd", (230, 60, 60)),
+        ("plots/force/error", "fn - fd", (120, 120, 120)),
+        ("plots/error/position_mm", "position error (mm)", (70, 130, 230)),
+        ("plots/error/orientation_deg", "orientation error (deg)", (240, 140, 30)),
+    ):
+        rec.log(entity, rr.SeriesLines(names=name, colors=[color]), static=True)
+    if properties:
+        text = "\n".join(f"- **{k}**: {v}" for k, v in properties.items())
+        rec.log("run/info", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
+
+
+@dataclass(frozen=True)
+class RrdSummary:
+    """What a ``.rrd`` file holds (for tests and quick inspection).
+
+    Attributes
+    ----------
+    entity_paths : tuple of str
+        Entity paths of the recording (``/`` prefixed), sorted.
+    timelines : tuple of str
+        Timeline names used by any chunk, sorted.
+    has_blueprint : bool
+        Whether the file stores a blueprint.
+    application_id : str
+        The recording's application id.
+    rows : dict of str to int
+        Number of time-stamped rows per entity.
+    components : dict of str to tuple of str
+        Component columns per entity (e.g. ``"Scalars:scalars"``).
+    event_texts : tuple of str
+        The ``events`` text-log lines in time order.
+    time_range : tuple of float
+        First and last ``sim_time`` stamp, s (NaN if none).
+    """
+
+    entity_paths: tuple[str, ...]
+    timelines: tuple[str, ...]
+    has_blueprint: bool
+    application_id: str
+    rows: dict[str, int]
+    components: dict[str, tuple[str, ...]]
+    event_texts: tuple[str, ...]
+    time_range: tuple[float, float]
+
+
+def read_rrd_summary(path: str | Path) -> RrdSummary:
+    """Read a ``.rrd`` file with ``rerun.chunk.RrdReader`` and summarise it.
+
+    Raises
+    ------
+    DataError
+        If the file is missing or is not a Rerun recording.
+    """
+    from rerun.chunk import RrdReader
+
+    path = Path(path)
+    if not path.is_file():
+        raise DataError("no such file", path)
+    try:
+        reader = RrdReader(path)
+        recordings = reader.recordings()
+        if not recordings:
+            raise DataError("holds no Rerun recording", path)
+        has_blueprint = bool(reader.blueprints())
+        store = reader.stream().collect()
+        chunks = list(store.stream())
+    except DataError:
+        raise
+    except Exception as exc:  # the bindings raise plain exceptions on bad files
+        raise DataError(f"not a readable Rerun recording ({exc})", path) from None
+    entities: set[str] = set()
+    timelines: set[str] = set()
+    rows: dict[str, int] = {}
+    components: dict[str, set[str]] = {}
+    events: list[tuple[float, str]] = []
+    t_lo, t_hi = np.inf, -np.inf
+    for chunk in chunks:
+        ep = chunk.entity_path
+        if ep.startswith("/__"):
+            continue
+        entities.add(ep)
+        timelines.update(chunk.timeline_names)
+        batch = chunk.to_record_batch()
+        names = [n for n in batch.schema.names
+                 if ":" in n and not n.startswith("rerun.") and n not in chunk.timeline_names]
+        components.setdefault(ep, set()).update(names)
+        if chunk.is_static:
+            continue
+        rows[ep] = rows.get(ep, 0) + chunk.num_rows
+        if TIMELINE in chunk.timeline_names:
+            ts = batch.column(TIMELINE).cast("int64").to_numpy(zero_copy_only=False) * 1e-9
+            if ts.size:
+                t_lo, t_hi = min(t_lo, float(ts.min())), max(t_hi, float(ts.max()))
+            if ep == "/events" and "TextLog:text" in batch.schema.names:
+                texts = batch.column("TextLog:text").to_pylist()
+                events += [(float(a), " ".join(b or [])) for a, b in zip(ts, texts, strict=True)]
+    events.sort(key=lambda e: e[0])
+    return RrdSummary(
+        entity_paths=tuple(sorted(entities)),
+        timelines=tuple(sorted(timelines)),
+        has_blueprint=has_blueprint,
+        application_id=recordings[0].application_id,
+        rows=rows,
+        components={k: tuple(sorted(v)) for k, v in components.items()},
+        event_texts=tuple(e[1] for e in events),
+        time_range=(t_lo, t_hi) if np.isfinite(t_lo) else (float("nan"), float("nan")),
+    )
