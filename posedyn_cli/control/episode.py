@@ -1,0 +1,174 @@
+"""One reproduction: the control loop of paper Fig. 4 over a robot, a planner and a supervisor.
+
+Each control period: read the robot, step the planner from the *measured* pose, let the
+supervisor pick the subtask from the sensed forces, run the motion controller of that
+subtask (admittance C for reach/execute, admittance A for interaction) and command the
+pose. The loop knows the robot only through :class:`~posedyn_cli.control.robot.Robot`; a
+caller that needs to act on the world each period (the simulated operator) passes a hook.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from posedyn_cli.control.motion import ContactMotion, InteractionMotion
+from posedyn_cli.control.robot import Robot, RobotState
+from posedyn_cli.control.sensing import contact_wrench, inner_wrench, operator_wrench
+from posedyn_cli.control.supervisor import (
+    EXECUTE,
+    INTERACT,
+    REACH,
+    Event,
+    Supervisor,
+)
+from posedyn_cli.errors import SimulationError
+from posedyn_cli.learning.planner import Planner
+
+#: Names of the per-period arrays of :class:`EpisodeLog`.
+LOG_FIELDS = (
+    "t", "position", "quaternion", "command_position", "command_quaternion", "contact",
+    "inner", "outer", "operator", "desired_force", "normal_force", "subtask", "alpha",
+    "step_time", "demo_index", "correction_z",
+)
+
+
+@dataclass
+class EpisodeLog:
+    """What happened, one entry per control period (arrays after :meth:`arrays`).
+
+    ``t`` is time since the start of the run (s); poses in {B}; ``contact`` is ``F_e`` in
+    {E} (pressing ``> 0`` along z), ``inner``/``outer`` the raw sensor readings, ``operator``
+    the operator's wrench in {B} about the tip; ``subtask`` the supervisor's state name.
+    """
+
+    rows: dict[str, list] = field(default_factory=lambda: {k: [] for k in LOG_FIELDS})
+    events: list[Event] = field(default_factory=list)
+    wall_time: float = 0.0
+    aborted: bool = False
+    abort_reason: str | None = None
+    final_subtask: str = REACH
+
+    def append(self, **values: object) -> None:
+        """Add one period."""
+        for k in LOG_FIELDS:
+            self.rows[k].append(values[k])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The log as numpy arrays (``subtask`` as an array of str)."""
+        return {k: np.asarray(v) for k, v in self.rows.items()}
+
+    def __len__(self) -> int:
+        return len(self.rows["t"])
+
+
+@dataclass
+class EpisodeControllers:
+    """The controllers of one episode (fresh state per run)."""
+
+    contact: ContactMotion
+    interaction: InteractionMotion
+    supervisor: Supervisor
+
+
+def run_episode(
+    robot: Robot,
+    planner: Planner,
+    controllers: EpisodeControllers,
+    hook: Callable[[float, RobotState], None] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> EpisodeLog:
+    """Run the contact task until the supervisor ends it.
+
+    Parameters
+    ----------
+    robot : Robot
+        The arm (simulated or real); its ``control_period`` is the loop period.
+    planner : Planner
+        DS, DMP or offline playback; reset at the first measured pose.
+    controllers : EpisodeControllers
+        Motion controllers and the supervisor (its ``initial`` subtask is where the run
+        starts).
+    hook : callable, optional
+        Called as ``hook(t, state)`` each period before the command (e.g. the operator).
+    progress : callable, optional
+        Called with the run time (s) each period.
+
+    Returns
+    -------
+    EpisodeLog
+        Every period and every event. A safety stop or a robot error (joint or speed
+        limit) ends the loop with ``aborted`` set; it is not raised.
+    """
+    sup = controllers.supervisor
+    contact, interaction = controllers.contact, controllers.interaction
+    tool = robot.tool
+    dt = float(robot.control_period)
+    params = sup.params
+    log = EpisodeLog()
+    state = robot.read()
+    t0 = state.t
+    planner.reset(state.position, state.quaternion)
+    contact.reset()
+    interaction.reset()
+    wall0 = time.perf_counter()
+    while True:
+        t = state.t - t0
+        fe = contact_wrench(state, tool)
+        op_b = operator_wrench(state, tool, "B")
+        if params.interaction_wrench == "operator":
+            fi = op_b if params.interaction_frame == "B" else operator_wrench(state, tool, "E")
+        else:
+            fi = inner_wrench(state, tool, params.interaction_frame)
+        tic = time.perf_counter()
+        step = planner.step(state.position, state.quaternion, dt)
+        step_time = time.perf_counter() - tic
+        before = sup.subtask
+        sub = sup.update(t, state.position, fe[:3], fi[:3], step.demo_index, step.done)
+        if sub != before:
+            if sub == INTERACT:
+                interaction.reset()
+            elif sub == REACH:
+                contact.reset()
+            elif sub == EXECUTE:
+                contact.reset(contact.admittance.rate)
+        fd = sup.alpha * planner.desired_force(step.demo_index)
+        if sup.finished:
+            cmd_p, cmd_q, dvz = state.position, state.quaternion, 0.0
+        elif sub == INTERACT:
+            cmd = interaction.command(state.position, state.quaternion, step, op_b, dt)
+            cmd_p, cmd_q, dvz = cmd.position, cmd.quaternion, 0.0
+        else:
+            cmd = contact.command(state.position, state.quaternion, step, fd, fe[2], dt)
+            cmd_p, cmd_q, dvz = cmd.position, cmd.quaternion, contact.admittance.rate
+        log.append(
+            t=t, position=np.array(state.position, float), quaternion=np.array(state.quaternion,
+                                                                              float),
+            command_position=np.array(cmd_p, float), command_quaternion=np.array(cmd_q, float),
+            contact=fe, inner=np.array(state.wrench_inner, float),
+            outer=np.array(state.wrench_outer, float), operator=op_b, desired_force=fd,
+            normal_force=float(fe[2]), subtask=before if sup.finished else sub,
+            alpha=sup.alpha, step_time=step_time, demo_index=float(step.demo_index),
+            correction_z=dvz,
+        )
+        if progress is not None:
+            progress(t)
+        if sup.finished:
+            break
+        if hook is not None:
+            hook(t, state)
+        try:
+            robot.command(cmd_p, cmd_q)
+            state = robot.read()
+        except SimulationError as exc:
+            sup.abort(t + dt, str(exc))
+            break
+    log.wall_time = time.perf_counter() - wall0
+    log.events = list(sup.events)
+    log.final_subtask = sup.subtask
+    log.aborted = sup.abort_reason is not None
+    log.abort_reason = sup.abort_reason
+    return log

@@ -1,0 +1,125 @@
+"""Admittance controller C: force tracking along the tool z axis (paper eqs. 16–17).
+
+Eq. 16 is a mass–damper–spring on the error ``e`` between the commanded and the planned
+position along the tool axis z_E::
+
+    m_f ë + b_f ė + k_f e = Δf,        Δf = f_d − f_e
+
+with ``f_d`` the desired normal force of eq. 13 and ``f_e`` the measured contact force
+(positive when pressing). The output ``ė`` is the correction speed ``Δv_z`` that eq. 14
+adds to the planner's velocity along z_E.
+
+How eq. 17 is discretised here, and why
+---------------------------------------
+Eq. 17 as printed writes the commanded z speed and acceleration as::
+
+    ẋ_cz(k) = ẍ_cz(k) dt + ẋ_e(k)
+    ẍ_cz(k) = (Δf(k) − b_f [ẋ_c(k−1) − ẋ_e(k)] − k_f [x_c(k−1) − x_e(k)]) / m_f + ẍ_e(k)
+
+i.e. eq. 16 on ``e = x_c − x_e`` with the error rate and error of the previous command
+against the current ``x_e`` and an explicit Euler step of ``ë``. Two readings of ``x_e``:
+
+* the *measured* tool z (its velocity and acceleration by finite differences). On a
+  position-servoed arm that tracks its command, ``x_c(k−1) − x_e(k)`` is only the servo
+  lag, the k_f and b_f terms act on that lag, and ``ẍ_e`` (a second finite difference,
+  noise × 1/dt²) turns the velocity update into an extrapolation
+  ``v(k) ≈ 2 v(k−1) − v(k−2) + dt Δf / m_f``: a double integrator of the force error,
+  unstable against a stiff surface. We do not use this reading.
+* the *planned* motion (the planner alone, which eq. 14 adds separately as ``v_B``): then
+  ``x_c − x_e`` is the accumulated correction ``e = Σ Δv_z dt``, ``ẋ_c − ẋ_e = ė``, the
+  planner's ``ẋ_e, ẍ_e`` cancel from the error dynamics, and eq. 17 is eq. 16 on ``e``.
+  This is the reading implemented.
+
+The step itself: eq. 17 is explicit Euler, whose damping factor per step is
+``1 − dt b_f / m_f``; with the paper's values (dt = 0.02 s, b_f = 80, m_f = 1) that is
+−0.6, so the correction speed would flip sign every period. We take the implicit
+(backward) Euler step of the same equation, stable for any dt and with the same steady
+state (``ė = 0, k_f e = Δf``)::
+
+    ė(k) = (m_f ė(k−1) / dt + Δf(k) − k_f e(k−1)) / (m_f / dt + b_f + k_f dt)
+    e(k) = e(k−1) + dt ė(k)
+
+The stiffness term leaves a steady force error of ``k_f e``; ``e`` grows while the tool
+travels through free space towards the surface, so the supervisor resets the state when
+contact is made (DESIGN.md §6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class AdmittanceCParams:
+    """Mass (kg), damping (N·s/m) and stiffness (N/m) of admittance C (paper §3.2).
+
+    Also the ``[control.admittance_c]`` table of the pipeline file.
+
+    Attributes
+    ----------
+    mass, damping, stiffness : float
+        ``m_f``, ``b_f``, ``k_f`` of eq. 16 (paper: 1, 80, 10).
+    max_speed : float
+        Cap on the correction speed ``|Δv_z|``, m/s (a safety bound, not in the paper).
+    """
+
+    mass: float = 1.0
+    damping: float = 80.0
+    stiffness: float = 10.0
+    max_speed: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.mass <= 0:
+            raise ValueError("mass must be > 0")
+        if self.damping < 0 or self.stiffness < 0:
+            raise ValueError("damping and stiffness must be >= 0")
+        if self.max_speed <= 0:
+            raise ValueError("max_speed must be > 0")
+
+
+@dataclass
+class AdmittanceC:
+    """Admittance C along the tool axis: force error → correction speed ``Δv_z`` (m/s).
+
+    Attributes
+    ----------
+    params : AdmittanceCParams
+        Gains.
+    error : float
+        Accumulated correction ``e`` along z_E since the last reset, m.
+    rate : float
+        Correction speed ``ė`` (the last output), m/s.
+    """
+
+    params: AdmittanceCParams = field(default_factory=AdmittanceCParams)
+    error: float = 0.0
+    rate: float = 0.0
+
+    def reset(self, rate: float = 0.0) -> None:
+        """Zero the accumulated correction; keep ``rate`` as the current correction speed."""
+        self.error = 0.0
+        self.rate = float(rate)
+
+    def update(self, force_error: float, dt: float) -> float:
+        """One implicit-Euler step of eq. 16 (see the module docstring).
+
+        Parameters
+        ----------
+        force_error : float
+            ``Δf = f_d − f_e`` along z_E, N (positive: press harder).
+        dt : float
+            Control period, s.
+
+        Returns
+        -------
+        float
+            The correction speed ``Δv_z`` along +z_E (into the surface), m/s.
+        """
+        p = self.params
+        rate = (p.mass * self.rate / dt + float(force_error) - p.stiffness * self.error) / (
+            p.mass / dt + p.damping + p.stiffness * dt
+        )
+        rate = min(max(rate, -p.max_speed), p.max_speed)
+        self.rate = rate
+        self.error += dt * rate
+        return rate

@@ -1,0 +1,80 @@
+"""Wrenches the controllers read, derived from the two sensor readings (eqs. 2 and 7).
+
+Sign convention: see :mod:`posedyn_cli.control.robot`. Both readings are the external
+wrench on the parts below the sensor, in the sensor's frame about its origin; S_in, {F}
+and {E} share the tool orientation and sit on the tool axis at the offsets of
+:class:`~posedyn_cli.control.robot.ToolGeometry`.
+
+* The operator's wrench is ``S_in − S_out`` once both are moved to the same point and
+  frame: S_in sees operator + contact, S_out sees contact only.
+* The contact force ``F_e`` (the tool's action on the mold, eq. 7) is ``−S_out``; its z_E
+  component is positive when the tool presses on the surface.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from posedyn_cli.control.robot import RobotState, ToolGeometry
+from posedyn_cli.geometry.wrench import transform_wrench
+
+
+def rotation_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of one unit quaternion ``(w, x, y, z)`` (closed form, for the loop)."""
+    w, x, y, z = (float(v) for v in q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def _about_tip(wrench: np.ndarray, origin: float, tip: float, rotation: np.ndarray) -> np.ndarray:
+    offset_tool = np.array([0.0, 0.0, origin - tip])
+    return transform_wrench(wrench, rotation, rotation @ offset_tool)
+
+
+def operator_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> np.ndarray:
+    """The operator's wrench ``S_in − S_out`` about the tool tip {E}.
+
+    Parameters
+    ----------
+    state : RobotState
+        The reading.
+    tool : ToolGeometry
+        Sensor and tip offsets along the flange z axis.
+    frame : {"B", "E"}
+        Express the result in base axes ({B}) or tool axes ({E}).
+
+    Returns
+    -------
+    ndarray, shape (6,)
+        ``[f, τ]``, N and N·m: the push of the hand on the tool (a hand pulling along +x_B
+        gives ``f_x > 0`` in frame ``"B"``).
+    """
+    if frame == "B":
+        rot = rotation_matrix(state.quaternion)
+    elif frame == "E":
+        rot = np.eye(3)
+    else:
+        raise ValueError(f"frame must be 'B' or 'E', got {frame!r}")
+    w_in = _about_tip(np.asarray(state.wrench_inner, float), tool.inner_sensor, tool.tip, rot)
+    w_out = _about_tip(np.asarray(state.wrench_outer, float), tool.outer_sensor, tool.tip, rot)
+    return w_in - w_out
+
+
+def inner_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> np.ndarray:
+    """The S_in reading alone about the tool tip (operator + contact), in {B} or {E} axes."""
+    if frame not in ("B", "E"):
+        raise ValueError(f"frame must be 'B' or 'E', got {frame!r}")
+    rot = rotation_matrix(state.quaternion) if frame == "B" else np.eye(3)
+    return _about_tip(np.asarray(state.wrench_inner, float), tool.inner_sensor, tool.tip, rot)
+
+
+def contact_wrench(state: RobotState, tool: ToolGeometry) -> np.ndarray:
+    """The contact wrench ``F_e`` of eq. 7 in {E} about the tip: ``−S_out`` moved to {E}.
+
+    ``F_e[2] > 0`` when the tool presses on the surface along +z_E.
+    """
+    return -_about_tip(np.asarray(state.wrench_outer, float), tool.outer_sensor, tool.tip,
+                       np.eye(3))

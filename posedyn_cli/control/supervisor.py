@@ -1,0 +1,250 @@
+"""The subtask state machine of paper §3.2 and the safety stops.
+
+States: ``reach`` (subtask 1, free space → contact, α = 0.18), ``execute`` (subtask 2, in
+contact, α = 1), ``interact`` (subtask 3, a human holds the tool), and the terminal states
+``done`` (the end reached), ``incomplete`` (a time-driven planner finished its rollout but
+the tool did not reach the end) and ``aborted`` (a safety stop).
+
+Rules (thresholds from the ``[supervisor]`` table; paper values in brackets):
+
+* reach/execute → interact when the operator force along the tool y axis exceeds
+  ``enter_force_y`` [8 N] (or, if set, along x above ``enter_force_x``);
+* interact → reach when ``|f_x| < release_force_x`` [4 N] and ``|f_y| < release_force_y``
+  [2 N], after which contact is sought again with α = 0.18;
+* reach → execute when the contact force ``|f_z| ≥ contact_force`` [3 N];
+* reach/execute → done when the tool tip is within ``done_distance`` [3 mm] of the end.
+
+Which wrench the rules read: the interaction rules read the *operator's* wrench
+``S_in − S_out`` (both moved to the tool tip, eqs. 2/7) by default, so the contact and
+friction forces — which S_in also sees — do not trigger an interaction; with
+``interaction_wrench = "inner"`` they read S_in alone as on a platform with one sensor.
+``interaction_frame`` picks the axes: ``"E"`` (tool axes, default: y is the direction of
+motion, like the sensor's own axes) or ``"B"``. The contact rule reads the normal contact
+force from S_out (``F_e,z``, eq. 7).
+
+Safety stops (each aborts the run with a message): a contact-force magnitude over
+``max_contact_force`` [the 50 N sensor range], no progress along the demo for
+``stall_time`` outside an interaction, no completion within ``max_duration``. A joint or
+speed limit is reported by the robot (``SimulationError``) and handled by the caller via
+:meth:`Supervisor.abort`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+REACH = "reach"
+EXECUTE = "execute"
+INTERACT = "interact"
+DONE = "done"
+INCOMPLETE = "incomplete"
+ABORTED = "aborted"
+
+TERMINAL = (DONE, INCOMPLETE, ABORTED)
+
+
+@dataclass(frozen=True)
+class SupervisorParams:
+    """The ``[supervisor]`` table: switching thresholds, frames and safety stops.
+
+    Attributes
+    ----------
+    enter_force_y : float
+        Operator force along y above which an interaction starts, N (paper 8).
+    enter_force_x : float or None
+        Optional threshold along x as well, N (the paper used y only).
+    release_force_x, release_force_y : float
+        The interaction ends when ``|f_x|`` and ``|f_y|`` are both below these, N (4, 2).
+    contact_force : float
+        Normal contact force that counts as contact, N (3).
+    done_distance : float
+        Distance of the tool tip to the end point that counts as done, m (0.003).
+    reach_alpha, execute_alpha : float
+        α of eq. 13 while reaching and while executing (0.18, 1).
+    interaction_wrench : {"operator", "inner"}
+        Read the interaction rules on ``S_in − S_out`` or on S_in alone.
+    interaction_frame : {"E", "B"}
+        Axes of the interaction rules: tool or base.
+    max_contact_force : float
+        Contact-force magnitude that aborts the run, N (the sensor range, 50).
+    stall_time : float
+        Abort when the demo index has not advanced by ``stall_progress`` samples for this
+        long outside an interaction, s.
+    stall_progress : float
+        Demo samples of progress that reset the stall timer.
+    settle_time : float
+        After the planner reports done, time allowed to come within ``done_distance``
+        before the run ends as incomplete, s.
+    """
+
+    enter_force_y: float = 8.0
+    enter_force_x: float | None = None
+    release_force_x: float = 4.0
+    release_force_y: float = 2.0
+    contact_force: float = 3.0
+    done_distance: float = 0.003
+    reach_alpha: float = 0.18
+    execute_alpha: float = 1.0
+    interaction_wrench: str = "operator"
+    interaction_frame: str = "E"
+    max_contact_force: float = 50.0
+    stall_time: float = 10.0
+    stall_progress: float = 1.0
+    settle_time: float = 3.0
+
+    def __post_init__(self) -> None:
+        if self.interaction_wrench not in ("operator", "inner"):
+            raise ValueError("interaction_wrench must be 'operator' or 'inner'")
+        if self.interaction_frame not in ("E", "B"):
+            raise ValueError("interaction_frame must be 'E' or 'B'")
+        positive = {
+            "enter_force_y": self.enter_force_y, "release_force_x": self.release_force_x,
+            "release_force_y": self.release_force_y, "contact_force": self.contact_force,
+            "done_distance": self.done_distance, "reach_alpha": self.reach_alpha,
+            "execute_alpha": self.execute_alpha, "max_contact_force": self.max_contact_force,
+            "stall_time": self.stall_time, "settle_time": self.settle_time,
+        }
+        for name, value in positive.items():
+            if not value > 0:
+                raise ValueError(f"{name} must be > 0, got {value}")
+        if self.release_force_y >= self.enter_force_y:
+            raise ValueError("release_force_y must be below enter_force_y (hysteresis)")
+
+
+@dataclass(frozen=True)
+class Event:
+    """One subtask transition: time (s), from-state, to-state and the reason in words."""
+
+    t: float
+    source: str
+    target: str
+    reason: str
+
+
+@dataclass
+class Supervisor:
+    """Decide the subtask each period from the sensed forces and the progress.
+
+    Parameters
+    ----------
+    params : SupervisorParams
+        Thresholds.
+    end_position : ndarray, shape (3,)
+        The demo's end point in {B}, m.
+    max_duration : float
+        Run time after which the run is aborted, s.
+    last_index : float
+        Demo index of the end sample (N − 1): a stall there ends the run as incomplete (a
+        time-driven planner at the end of its rollout), a stall elsewhere aborts it.
+    initial : {"reach", "execute"}
+        Starting subtask (``execute`` when starting in contact).
+    """
+
+    params: SupervisorParams
+    end_position: np.ndarray
+    max_duration: float
+    last_index: float = np.inf
+    initial: str = REACH
+    subtask: str = field(init=False)
+    events: list[Event] = field(default_factory=list, init=False)
+    abort_reason: str | None = field(default=None, init=False)
+    _best_index: float = field(default=-np.inf, init=False)
+    _progress_t: float = field(default=0.0, init=False)
+    _planner_done_t: float | None = field(default=None, init=False)
+
+    def __post_init__(self) -> None:
+        if self.initial not in (REACH, EXECUTE):
+            raise ValueError("initial subtask must be 'reach' or 'execute'")
+        self.subtask = self.initial
+        self.end_position = np.asarray(self.end_position, float)
+
+    @property
+    def alpha(self) -> float:
+        """α of eq. 13 for the current subtask (the reach value outside execution)."""
+        return self.params.execute_alpha if self.subtask == EXECUTE else self.params.reach_alpha
+
+    @property
+    def finished(self) -> bool:
+        """Whether a terminal state was reached."""
+        return self.subtask in TERMINAL
+
+    def _go(self, t: float, target: str, reason: str) -> None:
+        self.events.append(Event(float(t), self.subtask, target, reason))
+        self.subtask = target
+
+    def abort(self, t: float, reason: str) -> None:
+        """End the run with a safety stop (also used for robot errors such as joint limits)."""
+        if not self.finished:
+            self.abort_reason = reason
+            self._go(t, ABORTED, reason)
+
+    def update(
+        self, t: float, position: np.ndarray, contact: np.ndarray, interaction_force: np.ndarray,
+        demo_index: float, planner_done: bool,
+    ) -> str:
+        """Apply the rules for one period and return the subtask to run.
+
+        Parameters
+        ----------
+        t : float
+            Time since the start of the run, s.
+        position : ndarray, shape (3,)
+            Measured tool-tip position in {B}, m.
+        contact : ndarray, shape (3,)
+            Contact force ``F_e`` in {E} (``contact[2] > 0`` pressing), N.
+        interaction_force : ndarray, shape (3,)
+            Force the interaction rules read (see the module docstring), N.
+        demo_index : float
+            Planner progress as a demo sample index.
+        planner_done : bool
+            Whether the planner reports its goal reached (or its rollout over).
+        """
+        if self.finished:
+            return self.subtask
+        p = self.params
+        fc = np.asarray(contact, float)
+        fi = np.asarray(interaction_force, float)
+        magnitude = float(np.linalg.norm(fc))
+        if magnitude > p.max_contact_force:
+            self.abort(t, f"contact force {magnitude:.1f} N over the sensor range "
+                          f"({p.max_contact_force:g} N)")
+            return self.subtask
+        if t > self.max_duration:
+            self.abort(t, f"task not completed within {self.max_duration:.1f} s")
+            return self.subtask
+        if demo_index >= self._best_index + p.stall_progress or self.subtask == INTERACT:
+            self._best_index = max(self._best_index, demo_index)
+            self._progress_t = t
+        elif t - self._progress_t > p.stall_time:
+            distance = float(np.linalg.norm(np.asarray(position, float) - self.end_position))
+            if demo_index >= self.last_index - p.stall_progress:
+                self._go(t, INCOMPLETE, f"planner at the end of the demo for {p.stall_time:g} s; "
+                                        f"tool {1000 * distance:.1f} mm from the end point")
+            else:
+                self.abort(t, f"no progress along the demo for {p.stall_time:g} s "
+                              f"(stuck at sample {demo_index:.0f})")
+            return self.subtask
+
+        fx, fy = abs(float(fi[0])), abs(float(fi[1]))
+        if self.subtask in (REACH, EXECUTE):
+            if fy > p.enter_force_y or (p.enter_force_x is not None and fx > p.enter_force_x):
+                self._go(t, INTERACT, f"operator force |f_y| {fy:.1f} N, |f_x| {fx:.1f} N")
+                return self.subtask
+            distance = float(np.linalg.norm(np.asarray(position, float) - self.end_position))
+            if distance <= p.done_distance:
+                self._go(t, DONE, f"end point reached ({1000 * distance:.1f} mm)")
+                return self.subtask
+            if planner_done:
+                if self._planner_done_t is None:
+                    self._planner_done_t = t
+                elif t - self._planner_done_t > p.settle_time:
+                    self._go(t, INCOMPLETE, f"planner finished; tool {1000 * distance:.1f} mm "
+                                            "from the end point")
+                    return self.subtask
+            if self.subtask == REACH and abs(float(fc[2])) >= p.contact_force:
+                self._go(t, EXECUTE, f"contact |f_z| {abs(float(fc[2])):.1f} N")
+        elif self.subtask == INTERACT and fx < p.release_force_x and fy < p.release_force_y:
+            self._go(t, REACH, f"released: |f_x| {fx:.1f} N, |f_y| {fy:.1f} N")
+        return self.subtask

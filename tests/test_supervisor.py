@@ -1,0 +1,121 @@
+"""The subtask supervisor's rules and a full episode on the fake kinematic robot."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from motion_fakes import FakeRobot, HandOperator, LinePlanner
+
+from posedyn_cli.control.admittance import AdmittanceParams
+from posedyn_cli.control.episode import EpisodeControllers, run_episode
+from posedyn_cli.control.force_admittance import AdmittanceCParams
+from posedyn_cli.control.motion import ContactMotion, InteractionMotion, SpeedLimits
+from posedyn_cli.control.supervisor import Supervisor, SupervisorParams
+
+
+def PLANNER() -> LinePlanner:
+    """The demo line pressed with 20 N (4 mm into the 5000 N/m surface)."""
+    return LinePlanner(force=20.0, depth=0.004)
+
+
+END = np.array([0.1, 0.0, 0.0])
+Z = np.zeros(3)
+
+
+def _sup(**kw) -> Supervisor:
+    return Supervisor(SupervisorParams(**kw), END, max_duration=100.0, last_index=99.0)
+
+
+def test_rules_in_order_with_events() -> None:
+    s = _sup()
+    far = np.array([0.0, 0.0, 0.05])
+    assert s.update(0.0, far, np.array([0, 0, 2.9]), Z, 0.0, False) == "reach"
+    assert s.update(0.1, far, np.array([0, 0, -3.0]), Z, 2.0, False) == "execute"  # |f_z| >= 3
+    assert s.alpha == 1.0
+    assert s.update(0.2, far, np.array([0, 0, 10.0]), np.array([0, 8.0, 0]), 3.0,
+                    False) == "execute"  # not over 8 N
+    assert s.update(0.3, far, Z, np.array([0, -8.1, 0]), 4.0, False) == "interact"
+    assert s.alpha == pytest.approx(0.18)
+    # hysteresis: both |f_x| < 4 and |f_y| < 2 needed
+    assert s.update(0.4, far, Z, np.array([4.1, 1.0, 0]), 4.0, False) == "interact"
+    assert s.update(0.5, far, Z, np.array([3.9, 2.1, 0]), 4.0, False) == "interact"
+    assert s.update(0.6, far, Z, np.array([3.9, 1.9, 0]), 4.0, False) == "reach"
+    assert s.update(0.7, END + [0, 0, 0.0029], Z, Z, 99.0, False) == "done"
+    assert [(e.source, e.target) for e in s.events] == [
+        ("reach", "execute"), ("execute", "interact"), ("interact", "reach"), ("reach", "done")]
+    assert [e.t for e in s.events] == [0.1, 0.3, 0.6, 0.7]
+    assert "8.1" in s.events[1].reason
+
+
+def test_optional_x_threshold_and_inner_validation() -> None:
+    s = _sup(enter_force_x=6.0)
+    assert s.update(0.0, Z, Z, np.array([6.5, 0, 0]), 0.0, False) == "interact"
+    with pytest.raises(ValueError, match="interaction_frame"):
+        SupervisorParams(interaction_frame="J")
+    with pytest.raises(ValueError, match="hysteresis"):
+        SupervisorParams(release_force_y=9.0)
+
+
+def test_safety_stops() -> None:
+    s = _sup()
+    s.update(0.0, Z, np.array([0, 0, 51.0]), Z, 0.0, False)
+    assert s.subtask == "aborted" and "50 N" in s.abort_reason
+    s = _sup(stall_time=1.0)
+    for k in range(30):
+        s.update(0.1 * k, Z, Z, Z, 10.0, False)
+    assert s.subtask == "aborted" and "no progress" in s.abort_reason
+    s = _sup(stall_time=1.0)  # stuck at the last sample: incomplete, not aborted
+    for k in range(30):
+        s.update(0.1 * k, Z, Z, Z, 99.0, False)
+    assert s.subtask == "incomplete" and s.abort_reason is None
+    s = Supervisor(SupervisorParams(), END, max_duration=1.0)
+    for k in range(30):
+        s.update(0.1 * k, Z, Z, Z, float(k), False)
+    assert s.subtask == "aborted" and "within 1.0 s" in s.abort_reason
+
+
+def _controllers(start: str, max_duration: float = 30.0) -> EpisodeControllers:
+    planner = LinePlanner(force=20.0, depth=0.004)
+    a = AdmittanceParams(mass=(0.8, 0.8, 0.8, 0.1, 0.1, 0.1), damping=(0.4,) * 6)
+    sup = Supervisor(SupervisorParams(), planner.end, max_duration, planner.n - 1.0, start)
+    return EpisodeControllers(ContactMotion.from_params(AdmittanceCParams(), SpeedLimits()),
+                              InteractionMotion.from_params(a, SpeedLimits(0.2, 1.0)), sup)
+
+
+def test_episode_nominal_tracks_force_and_completes() -> None:
+    robot = FakeRobot([0.0, 0.0, -0.0015])
+    log = run_episode(robot, PLANNER(), _controllers("execute"))
+    a = log.arrays()
+    assert log.final_subtask == "done" and not log.aborted
+    late = a["t"] > 1.0
+    assert np.sqrt(np.mean((a["normal_force"][late] - 20.0) ** 2)) < 0.3
+    assert abs(a["t"][-1] - 3.0) < 0.5  # 6 cm at 2 cm/s
+
+
+def test_episode_free_start_reaches_contact_softly() -> None:
+    robot = FakeRobot([0.0, 0.0, 0.01])
+    log = run_episode(robot, PLANNER(), _controllers("reach"))
+    a = log.arrays()
+    kinds = [(e.source, e.target) for e in log.events]
+    assert kinds[0] == ("reach", "execute") and log.final_subtask == "done"
+    assert a["normal_force"].max() < 2 * 20.0  # no impact over twice the desired force
+
+
+def test_episode_interaction_pull_hold_release_then_resume() -> None:
+    hand = HandOperator(t_grab=1.0, t_move=0.5, t_release=3.0, offset=[0.0, 0.03, 0.03])
+    robot = FakeRobot([0.0, 0.0, -0.0015], operator=hand)
+    log = run_episode(robot, PLANNER(), _controllers("execute"), hook=None)
+    targets = [e.target for e in log.events]
+    # with B = 0.4 the hand needs almost no force to hold the arm still, so the release
+    # rule can fire while it still holds, and the next pull-back re-enters the interaction
+    assert targets[0] == "interact" and targets[-3:] == ["reach", "execute", "done"]
+    a = log.arrays()
+    inter = a["subtask"] == "interact"
+    assert a["position"][inter, 2].max() > 0.005  # pulled off the surface
+
+
+def test_episode_robot_error_aborts_with_message() -> None:
+    robot = FakeRobot([0.0, 0.0, -0.0015], max_speed=0.001)
+    log = run_episode(robot, PLANNER(), _controllers("execute"))
+    assert log.aborted and "speed" in log.abort_reason
+    assert log.events[-1].target == "aborted"
