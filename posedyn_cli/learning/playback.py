@@ -1,0 +1,222 @@
+"""The offline baseline: the demonstration itself played back against time.
+
+The paper's "offline motion planning" experiment (§3.2, Fig. 10) takes the demo trajectory
+as the reference. :class:`OfflinePlanner` offers it through the common planner step
+interface (:mod:`posedyn_cli.learning.planner`):
+
+- its clock starts at the demo's first sample on :meth:`OfflinePlanner.reset` and advances
+  by ``dt`` on every :meth:`OfflinePlanner.step`, whatever the measured pose does;
+- the step's pose is the demo pose at the new time (positions interpolated linearly,
+  orientations by slerp between the neighbouring samples);
+- the step's velocity is the demo's own velocity over that period, the finite difference
+  of those interpolated poses (``(p(t+dt) − p(t))/dt`` and the rotation vector of
+  ``q(t+dt) ⊗ q(t)*`` over ``dt``, world frame {B}).
+
+There is no feedback from the measured pose: a robot pushed off the path is not pulled
+back, and after the demo's duration the reference stays at the last sample with zero
+velocity. Any correction (admittance C along the tool axis) belongs to the controller.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from posedyn_cli.errors import DataError
+from posedyn_cli.geometry.quaternion import (
+    make_continuous,
+    quat_conj,
+    quat_mul,
+    quat_normalize,
+    quat_slerp,
+    rotvec_from_quat,
+)
+from posedyn_cli.io.trajectory import Trajectory
+from posedyn_cli.learning.force_profile import ForceProfile
+from posedyn_cli.learning.planner import PlannerStep
+
+#: Distance to the last demo position under which a finished rollout counts as done, m.
+GOAL_TOLERANCE = 0.003
+
+
+def demo_force_profile(demo: Trajectory, lam: float | None = None) -> ForceProfile | None:
+    """Smoothed demo normal force, or ``None`` when the demo has no wrench columns.
+
+    Parameters
+    ----------
+    demo : Trajectory
+        The demonstration; its ``fz`` column is taken as the normal contact force
+        (the contact force ``F_e`` in the tool frame {E}, positive when pressing, as
+        ``demo-record`` writes it).
+    lam : float, optional
+        Smoothing parameter of the cubic smoothing spline (``None``: chosen by GCV).
+    """
+    if not demo.has_wrench:
+        return None
+    return ForceProfile.fit(demo.t, demo.wrench[:, 2], lam=lam)
+
+
+def interpolate_pose(
+    t_samples: np.ndarray, positions: np.ndarray, quaternions: np.ndarray, t: float
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """Pose of a sampled trajectory at time ``t`` (clamped to its time span).
+
+    Parameters
+    ----------
+    t_samples : ndarray, shape (N,)
+        Strictly increasing sample times, s.
+    positions : ndarray, shape (N, 3)
+        Positions, m.
+    quaternions : ndarray, shape (N, 4)
+        Hemisphere-continuous unit quaternions ``(w, x, y, z)``.
+    t : float
+        Query time, s, on the same clock as ``t_samples``.
+
+    Returns
+    -------
+    position : ndarray, shape (3,)
+        Linearly interpolated position.
+    quaternion : ndarray, shape (4,)
+        Slerp between the neighbouring samples.
+    index : float
+        Fractional sample index of ``t``, in ``[0, N-1]``.
+    """
+    n = len(t_samples)
+    if t <= t_samples[0]:
+        return positions[0].copy(), quaternions[0].copy(), 0.0
+    if t >= t_samples[-1]:
+        return positions[-1].copy(), quaternions[-1].copy(), float(n - 1)
+    i = int(np.searchsorted(t_samples, t, side="right")) - 1
+    i = min(max(i, 0), n - 2)
+    s = (t - t_samples[i]) / (t_samples[i + 1] - t_samples[i])
+    p = positions[i] + s * (positions[i + 1] - positions[i])
+    q = quat_slerp(quaternions[i], quaternions[i + 1], s)
+    return p, quat_normalize(q), float(i + s)
+
+
+class OfflinePlanner:
+    """The demonstration played back against time (no feedback), as a Planner.
+
+    Attributes
+    ----------
+    name : str
+        ``"offline"``.
+    t : ndarray, shape (N,)
+        Demo sample times relative to the first sample, s.
+    positions : ndarray, shape (N, 3)
+        Demo tool-tip positions in {B}, m.
+    quaternions : ndarray, shape (N, 4)
+        Demo orientations in {B}, unit, hemisphere-continuous.
+    force : ForceProfile or None
+        Smoothed demo normal force (``None`` if the demo had no wrench).
+    goal_tolerance : float
+        ``done`` needs the measured position this close to the last demo sample, m.
+    """
+
+    name = "offline"
+
+    def __init__(
+        self,
+        t: np.ndarray,
+        positions: np.ndarray,
+        quaternions: np.ndarray,
+        force: ForceProfile | None = None,
+        goal_tolerance: float = GOAL_TOLERANCE,
+    ) -> None:
+        t = np.asarray(t, dtype=np.float64)
+        if t.ndim != 1 or len(t) < 2:
+            raise DataError(f"offline playback needs at least 2 demo samples, got {t.size}")
+        if np.any(np.diff(t) <= 0):
+            raise DataError("offline playback needs strictly increasing demo times")
+        self.t = t - t[0]
+        self.positions = np.asarray(positions, dtype=np.float64).reshape(len(t), 3)
+        self.quaternions = make_continuous(
+            quat_normalize(np.asarray(quaternions, dtype=np.float64).reshape(len(t), 4))
+        )
+        if force is not None and len(force.values) != len(t):
+            raise DataError(f"force profile has {len(force.values)} samples, the demo has {len(t)}")
+        self.force = force
+        self.goal_tolerance = float(goal_tolerance)
+        self._time = 0.0
+
+    @classmethod
+    def from_demo(cls, demo: Trajectory, goal_tolerance: float = GOAL_TOLERANCE) -> OfflinePlanner:
+        """Build the playback of a demonstration (with its smoothed force, if it has a wrench)."""
+        return cls(
+            demo.t,
+            demo.positions,
+            demo.quaternions,
+            force=demo_force_profile(demo),
+            goal_tolerance=goal_tolerance,
+        )
+
+    @property
+    def time(self) -> float:
+        """Playback clock, s since the last reset."""
+        return self._time
+
+    @property
+    def duration(self) -> float:
+        """Duration of the demo, s."""
+        return float(self.t[-1])
+
+    def reference(self, time: float) -> tuple[np.ndarray, np.ndarray, float]:
+        """Demo pose and fractional sample index at playback time ``time`` (s)."""
+        return interpolate_pose(self.t, self.positions, self.quaternions, time)
+
+    def reset(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """Restart the playback clock at the demo's first sample.
+
+        The given pose is not used: offline playback always replays the demo from its
+        own start.
+        """
+        self._time = 0.0
+
+    def step(self, position: np.ndarray, quaternion: np.ndarray, dt: float) -> PlannerStep:
+        """Advance the clock by ``dt`` and return the demo's motion over that period.
+
+        Parameters
+        ----------
+        position, quaternion : ndarray
+            Measured tool-tip pose in {B}; used only for ``done``.
+        dt : float
+            Period, s (> 0); may differ from the demo's sampling period.
+
+        Returns
+        -------
+        PlannerStep
+            Velocity: the demo's own linear (m/s) and angular (rad/s, {B}) velocity
+            between the old and the new time; pose: the demo pose at the new time;
+            ``demo_index``: the fractional sample index of the new time; ``done`` once
+            the demo time is over and the measured position is within
+            ``goal_tolerance`` of the last demo sample.
+        """
+        if not dt > 0.0:
+            raise ValueError(f"dt must be > 0, got {dt}")
+        p0, q0, _ = self.reference(self._time)
+        self._time += dt
+        p1, q1, index = self.reference(self._time)
+        v = (p1 - p0) / dt
+        w = rotvec_from_quat(quat_mul(q1, quat_conj(q0))) / dt
+        offset = np.asarray(position, dtype=np.float64) - self.positions[-1]
+        distance = float(np.linalg.norm(offset))
+        done = self._time >= self.duration and distance < self.goal_tolerance
+        return PlannerStep(
+            linear_velocity=v,
+            angular_velocity=w,
+            position=p1,
+            quaternion=q1,
+            demo_index=index,
+            done=bool(done),
+        )
+
+    def desired_force(self, demo_index: float) -> float:
+        """Smoothed demo normal force (N) at the sample nearest ``demo_index``.
+
+        Raises
+        ------
+        DataError
+            If the demo had no wrench columns.
+        """
+        if self.force is None:
+            raise DataError("the demo has no wrench columns, so there is no desired force")
+        return self.force.at_index(demo_index)
