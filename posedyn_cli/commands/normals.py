@@ -1,0 +1,90 @@
+"""``posedyn normals``: the reference trajectory from demo 1 and the mold (paper §2.1)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from click.core import ParameterSource
+
+from posedyn_cli.stages.normals import NormalsSettings, run_normals
+
+_DEFAULTS = NormalsSettings()
+
+
+def _parse_position(
+    ctx: click.Context, param: click.Parameter, value: str | None
+) -> tuple[float, float, float] | None:
+    if value is None:
+        return None
+    parts = value.replace(" ", "").split(",")
+    try:
+        xyz = tuple(float(p) for p in parts)
+    except ValueError:
+        xyz = ()
+    if len(xyz) != 3 or not all(abs(v) < float("inf") for v in xyz):
+        raise click.BadParameter(f"expected three numbers x,y,z in metres, got {value!r}")
+    return xyz  # type: ignore[return-value]
+
+
+def _given(ctx: click.Context, name: str, value: float) -> float | None:
+    """The option's value if the user gave it, else None (so the pipeline can set it)."""
+    return None if ctx.get_parameter_source(name) == ParameterSource.DEFAULT else value
+
+
+@click.command(name="normals")
+@click.argument("demo1", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--mold", "mold", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Mold STL (mesh in the mold frame {M}, metres). Default: [mold].stl of "
+                   "--pipeline.")
+@click.option("-o", "--output", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="Reference trajectory Parquet file to write.")
+@click.option("--mold-position", callback=_parse_position, default=None, metavar="X,Y,Z",
+              help="Origin of {M} in the robot base frame {B}, metres. Default: "
+                   "[mold].position of --pipeline, else 0,0,0.")
+@click.option("--pipeline", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Pipeline TOML: reads [mold] (stl, position) and the optional [normals] "
+                   "table; explicit options win.")
+@click.option("--max-distance", type=float, default=_DEFAULTS.max_distance,
+              help="Largest accepted distance from a demo sample to the mold, metres.")
+@click.option("--min-speed", type=float, default=_DEFAULTS.min_speed,
+              help="Tangential speed (m/s) below which a sample keeps the last direction "
+                   "of motion.")
+@click.option("--smoothing", type=float, default=_DEFAULTS.smoothing,
+              help="Time window (s) of the local quadratic fit that gives the direction of "
+                   "motion.")
+@click.pass_context
+def command(
+    ctx: click.Context,
+    demo1: Path,
+    mold: Path | None,
+    output: Path,
+    mold_position: tuple[float, float, float] | None,
+    pipeline: Path | None,
+    max_distance: float,
+    min_speed: float,
+    smoothing: float,
+) -> None:
+    """Build the reference trajectory (demo positions, orientation from the mold normals).
+
+    For each sample of DEMO1: the nearest mold point, the smooth (Phong) outward normal n
+    and the signed distance. Reference orientation: z = -n (into the surface), y = the
+    direction of motion on the tangent plane, x = y x z. (Eqs. 4-5 of the paper as printed
+    give y against the motion; we follow the text.) Writes t x y z qw qx qy qz nx ny nz
+    surface_distance.
+    """
+    result = run_normals(
+        demo1,
+        output,
+        mold_path=mold,
+        mold_position=mold_position,
+        pipeline_path=pipeline,
+        max_distance=_given(ctx, "max_distance", max_distance),
+        min_speed=_given(ctx, "min_speed", min_speed),
+        smoothing=_given(ctx, "smoothing", smoothing),
+    )
+    click.echo(
+        f"wrote {result.output}: {result.rows} samples, distance to the mold max "
+        f"{result.max_abs_distance * 1e3:.2f} mm (median {result.median_abs_distance * 1e3:.2f} "
+        f"mm), {result.held_rows} slow samples kept the last direction"
+    )

@@ -1,0 +1,364 @@
+"""The ``normals`` stage: the reference trajectory ξ1 = {x0, q1} of paper §2.1 (eqs. 4–5).
+
+For every demo-1 sample the stage finds the nearest point on the mold, the smooth
+(Phong-interpolated) outward surface normal ``n`` there and the distance to the surface,
+and builds the reference orientation of the tool tip {E} in {B}:
+
+- z = −n: the tool axis points *into* the surface (the pressing direction, DESIGN §3);
+- y = the direction of motion projected on the tangent plane;
+- x = y × z, so that the frame is right-handed.
+
+Eqs. 4–5 as printed (``N_x = N_z × N_y0``, ``N_y = N_z × N_x``) give a right-handed frame
+whose y axis points *against* the motion; the paper's text says y is the direction of
+motion, and we follow the text (DESIGN §5).
+
+The direction of motion is the velocity from a local quadratic least-squares fit of the
+positions over a centred time window (a Savitzky–Golay derivative that allows uneven
+sampling), so sensor jitter does not make the orientation flicker. Where the tool moves
+slower than ``min_speed`` along the surface, the last good direction is kept; samples
+before the first good one take the first good direction. Positions stay the demo's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from posedyn_cli.config import load_pipeline, section
+from posedyn_cli.errors import ConfigError, DataError
+from posedyn_cli.geometry.frames import frame_from_z_and_y_hint, tangent_component
+from posedyn_cli.geometry.mold import MoldConfig, MoldSurface
+from posedyn_cli.geometry.quaternion import make_continuous, quat_from_matrix
+from posedyn_cli.io.trajectory import Trajectory, pose_frame, read_trajectory, write_trajectory
+
+#: Demo kinds the stage accepts (files without a posedyn schema count as "trajectory").
+DEMO_KINDS = ("demo", "trajectory")
+
+#: Field metadata of the columns the stage adds.
+REFERENCE_FIELDS: dict[str, dict[str, str]] = {
+    **{c: {"frame": "B", "description": "outward unit normal of the mold surface (Phong-"
+           "interpolated) at the nearest surface point; the tool z axis is its opposite"}
+       for c in ("nx", "ny", "nz")},
+    "surface_distance": {"unit": "m", "description": "signed distance from the tool tip to the "
+                         "mold surface, > 0 on the outward (upper) side"},
+    **{c: {"frame": "B", "description": "reference orientation of {E} in {B}: z into the "
+           "surface (-n), y along the motion on the tangent plane, x = y x z"}
+       for c in ("qw", "qx", "qy", "qz")},
+}
+
+
+@dataclass(frozen=True)
+class NormalsSettings:
+    """Settings of the normals stage (pipeline table ``[normals]``, all optional).
+
+    Attributes
+    ----------
+    max_distance : float
+        Largest accepted distance from a demo sample to the mold surface, m. Farther
+        samples are an error (they almost always mean wrong units or frame).
+    min_speed : float
+        Tangential speed below which a sample keeps the last good direction, m/s.
+    smoothing : float
+        Length of the centred time window of the local quadratic fit that gives the
+        direction of motion, s (0: only the neighbouring samples).
+    """
+
+    max_distance: float = 0.01
+    min_speed: float = 0.002
+    smoothing: float = 0.2
+
+    def __post_init__(self) -> None:
+        for name in ("max_distance", "min_speed", "smoothing"):
+            value = getattr(self, name)
+            if not math.isfinite(value) or value < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if self.max_distance <= 0:
+            raise ValueError(f"max_distance must be > 0, got {self.max_distance!r}")
+
+
+@dataclass(frozen=True)
+class NormalsResult:
+    """What :func:`run_normals` wrote and measured."""
+
+    output: Path
+    rows: int
+    max_abs_distance: float
+    median_abs_distance: float
+    held_rows: int
+
+
+def compute_reference(
+    demo: Trajectory,
+    mold: MoldSurface,
+    settings: NormalsSettings | None = None,
+    source: str | Path | None = None,
+) -> pd.DataFrame:
+    """Reference poses, surface normals and distances for every demo sample.
+
+    Parameters
+    ----------
+    demo : Trajectory
+        Demo-1 samples: tool-tip positions in {B}, m, at strictly increasing times.
+    mold : MoldSurface
+        The mold placed in {B}.
+    settings : NormalsSettings, optional
+        Distance tolerance, speed threshold and smoothing window (defaults if omitted).
+    source : path-like, optional
+        The demo file, named in error messages.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns ``t x y z`` (the demo's), ``qw qx qy qz`` (the reference orientation, see
+        the module docstring; hemisphere-continuous), ``nx ny nz`` (outward unit normal in
+        {B}) and ``surface_distance`` (signed, m, > 0 above the surface).
+
+    Raises
+    ------
+    DataError
+        If a sample lies farther than ``settings.max_distance`` from the mold, or the tool
+        never moves faster than ``settings.min_speed``.
+    """
+    settings = settings or NormalsSettings()
+    t = demo.t
+    pos = demo.positions
+    _check_near(pos, mold, settings.max_distance, source)
+    hit = mold.nearest(pos)
+    far = hit.distance > settings.max_distance
+    if far.any():
+        _raise_far(int(np.argmax(hit.distance)), float(hit.distance.max()), int(far.sum()),
+                   len(pos), settings.max_distance, source)
+    normal = hit.normal
+    direction, held = motion_directions(t, pos, normal, settings.min_speed, settings.smoothing,
+                                        source)
+    frames = frame_from_z_and_y_hint(-normal, direction)
+    quats = make_continuous(quat_from_matrix(frames))
+    df = pose_frame(t, pos, quats, nx=normal[:, 0], ny=normal[:, 1], nz=normal[:, 2],
+                    surface_distance=hit.signed_distance)
+    df.attrs["held_rows"] = int(held.sum())
+    return df
+
+
+def motion_directions(
+    t: NDArray[np.float64],
+    positions: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    min_speed: float,
+    smoothing: float,
+    source: str | Path | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Unit directions of motion on the tangent planes, with slow samples held.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Strictly increasing times, s.
+    positions : ndarray, shape (N, 3)
+        Positions in {B}, m.
+    normals : ndarray, shape (N, 3)
+        Unit surface normals in {B}.
+    min_speed : float
+        Tangential speed (m/s) below which the last good direction is kept.
+    smoothing : float
+        Window length (s) of the local quadratic fit for the velocity.
+
+    Returns
+    -------
+    directions : ndarray, shape (N, 3)
+        Unit vectors orthogonal to ``normals``.
+    held : ndarray of bool, shape (N,)
+        Samples that took another sample's direction.
+    """
+    v = local_velocity(t, positions, smoothing)
+    vt = tangent_component(v, normals)
+    speed = np.linalg.norm(vt, axis=1)
+    good = speed >= max(min_speed, 1e-12)
+    if not good.any():
+        i = int(np.argmax(speed))
+        raise DataError(
+            f"the tool never moves faster than --min-speed {min_speed:g} m/s along the mold "
+            f"(fastest {speed[i]:.3g} m/s at row {i}): no direction of motion for the y axis",
+            source,
+        )
+    src = np.where(good, np.arange(len(t)), -1)
+    src = np.maximum.accumulate(src)
+    src[src < 0] = int(np.argmax(good))
+    direction = tangent_component(vt[src] / speed[src, None], normals)
+    norm = np.linalg.norm(direction, axis=1)
+    if np.any(norm < 1e-6):
+        i = int(np.argmax(norm < 1e-6))
+        raise DataError(
+            f"row {i}: the direction kept from row {src[i]} is normal to the surface here "
+            "(the tool stood still while the surface turned by 90 degrees)",
+            source,
+        )
+    return direction / norm[:, None], ~good
+
+
+def local_velocity(
+    t: NDArray[np.float64], positions: NDArray[np.float64], window: float
+) -> NDArray[np.float64]:
+    """Velocities from a local quadratic least-squares fit over a centred time window.
+
+    The fit at sample ``i`` uses the samples with ``|t_j − t_i| ≤ window / 2`` (at least the
+    neighbours, and at least three samples), so it is a Savitzky–Golay derivative that
+    also works for uneven sampling; at the ends the window is one-sided.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Strictly increasing times, s (N ≥ 2).
+    positions : ndarray, shape (N, D)
+        Positions (any unit).
+    window : float
+        Window length, s.
+
+    Returns
+    -------
+    ndarray, shape (N, D)
+        Velocities, position unit per second.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    x = np.asarray(positions, dtype=np.float64)
+    n = len(t)
+    if n < 3:
+        v = (x[-1] - x[0]) / (t[-1] - t[0])
+        return np.tile(v, (n, 1))
+    idx = np.arange(n)
+    half = 0.5 * window
+    lo = np.minimum(np.searchsorted(t, t - half, side="left"), np.maximum(idx - 1, 0))
+    hi = np.maximum(np.searchsorted(t, t + half, side="right"), np.minimum(idx + 2, n))
+    short = hi - lo < 3
+    hi = np.where(short, np.minimum(lo + 3, n), hi)
+    lo = np.where(short, hi - 3, lo)
+    reach = int(max((hi - 1 - idx).max(), (idx - lo).max()))
+    # time unit of the fit: the window scale keeps the 3x3 systems well conditioned
+    scale = max(float(np.median(t[hi - 1] - t[lo])), 1e-12)
+    moments = np.zeros((n, 5))
+    rhs = np.zeros((n, 3, x.shape[1]))
+    powers = np.arange(5)
+    for j in range(-reach, reach + 1):
+        k = idx + j
+        ok = (k >= lo) & (k < hi)
+        ii = idx[ok]
+        tau = (t[k[ok]] - t[ii]) / scale
+        p = tau[:, None] ** powers
+        moments[ii] += p
+        rhs[ii] += p[:, :3, None] * x[k[ok]][:, None, :]
+    gram = moments[:, [[0, 1, 2], [1, 2, 3], [2, 3, 4]]]
+    coef = np.linalg.solve(gram, rhs)
+    return coef[:, 1, :] / scale
+
+
+def run_normals(
+    demo_path: str | Path,
+    output: str | Path,
+    mold_path: str | Path | None = None,
+    mold_position: tuple[float, float, float] | None = None,
+    pipeline_path: str | Path | None = None,
+    max_distance: float | None = None,
+    min_speed: float | None = None,
+    smoothing: float | None = None,
+) -> NormalsResult:
+    """Read a demo and a mold, compute the reference and write it atomically.
+
+    Values given here win over the pipeline's ``[mold]`` / ``[normals]`` tables, which win
+    over the defaults of :class:`NormalsSettings` (the mold position defaults to the origin).
+
+    Raises
+    ------
+    ConfigError
+        If no mold is given (neither ``mold_path`` nor a pipeline), or a setting is invalid.
+    DataError
+        If the demo or the mold cannot be used (see :func:`compute_reference`).
+    """
+    demo_path = Path(demo_path)
+    settings_table: dict[str, Any] = {}
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    stl: Path | None = None
+    if pipeline_path is not None:
+        pipeline = load_pipeline(pipeline_path)
+        mold_cfg = section(pipeline, "mold", MoldConfig)
+        stl = pipeline.resolve(mold_cfg.stl)
+        position = mold_cfg.position
+        settings_table = asdict(section(pipeline, "normals", NormalsSettings, required=False))
+    if mold_path is not None:
+        stl = Path(mold_path)
+    if mold_position is not None:
+        position = tuple(float(v) for v in mold_position)  # type: ignore[assignment]
+    if stl is None:
+        raise ConfigError("no mold: give --mold STL or --pipeline with a [mold] table")
+    overrides = {"max_distance": max_distance, "min_speed": min_speed, "smoothing": smoothing}
+    settings_table.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        settings = NormalsSettings(**settings_table)
+    except ValueError as exc:
+        option = str(exc).split()[0].replace("_", "-")
+        raise ConfigError(f"--{option}: {exc}") from None
+
+    demo = read_trajectory(demo_path, kinds=DEMO_KINDS, min_rows=2)
+    mold = MoldSurface.from_stl(stl, position)
+    df = compute_reference(demo, mold, settings, source=demo_path)
+    dist = np.abs(df["surface_distance"].to_numpy())
+    meta = {
+        "stage": "normals",
+        "source": demo.meta.get("source"),
+        "demo_file": str(demo_path),
+        "mold": {
+            "path": str(stl),
+            "sha256": mold.sha256,
+            "faces": mold.n_faces,
+            "position": [float(v) for v in position],
+            "placement": "{M} translated to 'position' in {B}, axes parallel to {B}",
+        },
+        "settings": asdict(settings),
+        "orientation": "z = -n (into the surface), y = motion direction on the tangent plane, "
+                       "x = y x z; eqs. 4-5 as printed would give y against the motion",
+        "stats": {
+            "max_abs_distance": float(dist.max()),
+            "median_abs_distance": float(np.median(dist)),
+            "held_rows": int(df.attrs.get("held_rows", 0)),
+        },
+        "demo": demo.meta,
+    }
+    out = write_trajectory(output, df, kind="reference", meta=meta, fields=REFERENCE_FIELDS)
+    return NormalsResult(
+        output=out,
+        rows=len(df),
+        max_abs_distance=float(dist.max()),
+        median_abs_distance=float(np.median(dist)),
+        held_rows=int(df.attrs.get("held_rows", 0)),
+    )
+
+
+def _check_near(
+    pos: NDArray[np.float64], mold: MoldSurface, max_distance: float,
+    source: str | Path | None,
+) -> None:
+    """Fail fast, before the exact search, when samples are clearly far from the mold."""
+    lower = mold.distance_lower_bound(pos)
+    far = lower > max_distance
+    if far.any():
+        i = int(np.argmax(lower))
+        exact = float(mold.nearest(pos[i:i + 1]).distance[0])
+        _raise_far(i, exact, int(far.sum()), len(pos), max_distance, source, at_least=True)
+
+
+def _raise_far(
+    row: int, distance: float, count: int, total: int, max_distance: float,
+    source: str | Path | None, at_least: bool = False,
+) -> None:
+    some = f"at least {count}" if at_least else str(count)
+    raise DataError(
+        f"demo sample at row {row} is {distance:.4g} m from the mold surface "
+        f"(--max-distance {max_distance:g} m; {some} of {total} rows are farther): "
+        "positions must be the tool tip in {B} in metres; check the units (mm?) and the mold "
+        "placement (--mold-position / [mold].position)",
+        source,
+    )
