@@ -1,0 +1,1 @@
+"""The simulated platform: the MuJoCo UR5e cell and the simulated operator."""
