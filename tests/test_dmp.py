@@ -21,8 +21,10 @@ from posedyn_cli.learning.dmp import (
     MODEL_VERSION,
     DmpFit,
     fit_dmp,
+    fit_position_dmp,
     load_dmp,
     load_dmp_planner,
+    rollout_position_dmp,
 )
 from posedyn_cli.learning.force_profile import ForceProfile
 
@@ -225,3 +227,16 @@ def test_load_rejects_other_kinds_and_broken_files(tmp_path: Path, fit: DmpFit) 
     other = save_model(tmp_path / "ds.npz", "model-ds", 1, {"a": np.zeros(2)}, {})
     with pytest.raises(DataError, match="model kind is 'model-ds'"):
         load_model(other, {MODEL_KIND: MODEL_VERSION})
+
+
+def test_position_dmp_reproduces_a_2d_shape() -> None:
+    t = np.linspace(0.0, 2.5, 1000)
+    s = t / t[-1]
+    m = 10 * s**3 - 15 * s**4 + 6 * s**5
+    y = np.stack([-40.0 * (1 - m), 20.0 * np.sin(np.pi * m)], axis=1)  # mm, ends at 0
+    dmp = fit_position_dmp(t, y, n_weights=50)
+    rep = rollout_position_dmp(dmp, y[0], t)
+    # measured 7e-5 mm RMSE; the unpatched library RK4 step (one period early) gives 0.067 mm
+    assert np.sqrt(np.mean(np.sum((rep - y) ** 2, axis=1))) < 0.02
+    moved = rollout_position_dmp(dmp, y[0] + [5.0, -5.0], t)
+    assert np.linalg.norm(moved[-1]) < 0.5
