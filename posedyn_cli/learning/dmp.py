@@ -40,6 +40,7 @@ which makes it the standard RK4 step (0.07 mm at 0.02 s). The quaternion part of
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -54,10 +55,7 @@ from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.quaternion import (
     angular_distance,
     make_continuous,
-    quat_conj,
-    quat_mul,
     quat_normalize,
-    rotvec_from_quat,
 )
 from posedyn_cli.io.model_file import ModelFile, save_model
 from posedyn_cli.io.trajectory import Trajectory
@@ -84,6 +82,25 @@ _RK4 = DMP_STEP_FUNCTIONS[DEFAULT_DMP_STEP_FUNCTION]
 def _rk4_step(last_t: float, t: float, *args: Any, **kwargs: Any) -> None:
     """movement_primitives' RK4 DMP step with its forcing-term times put back one period."""
     _RK4(2.0 * last_t - t, last_t, *args, **kwargs)
+
+
+def _rotvec_between(q1: np.ndarray, q0: np.ndarray) -> np.ndarray:
+    """Rotation vector (rad, world frame) of ``q1 ⊗ q0*`` for single unit quaternions.
+
+    Scalar code: the vectorised toolkit costs ~50 µs per call on one pose.
+    """
+    aw, ax, ay, az = (float(c) for c in q1)
+    bw, bx, by, bz = (float(c) for c in q0)
+    # q1 ⊗ conj(q0)
+    w = aw * bw + ax * bx + ay * by + az * bz
+    x = -aw * bx + ax * bw - ay * bz + az * by
+    y = -aw * by + ax * bz + ay * bw - az * bx
+    z = -aw * bz - ax * by + ay * bx + az * bw
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    fac = 2.0 * math.atan2(s, w) / s if s > 1e-12 else 2.0 / max(w, 1e-12)
+    return np.array([x * fac, y * fac, z * fac])
 
 
 def _check_variant(variant: str) -> str:
@@ -514,8 +531,9 @@ class DmpPlanner:
 
     def _align(self, quaternion: np.ndarray) -> np.ndarray:
         """Unit quaternion on the hemisphere of the DMP's current orientation."""
-        q = quat_normalize(np.asarray(quaternion, dtype=np.float64))
-        return -q if float(np.dot(q, self._dmp.current_y[3:])) < 0.0 else q
+        q = np.array(quaternion, dtype=np.float64)
+        q /= math.sqrt(float(q @ q))
+        return -q if float(q @ self._dmp.current_y[3:]) < 0.0 else q
 
     def _reset_state(self, position: np.ndarray, quaternion: np.ndarray) -> None:
         dmp = self._dmp
@@ -584,19 +602,18 @@ class DmpPlanner:
                 tracking_error=self._no_tracking_error,
                 smooth_scaling=dmp.smooth_scaling,
             )
-            dmp.current_y[3:] /= np.linalg.norm(dmp.current_y[3:])
+            qn = dmp.current_y[3:]
+            qn /= math.sqrt(float(qn @ qn))
         else:
             dmp.step(y_meas, dmp.current_yd.copy(), step_function=_rk4_step)
         p_next = dmp.current_y[:3].copy()
         q_next = dmp.current_y[3:].copy()
         v = (p_next - p_meas) / dt
-        w = rotvec_from_quat(quat_mul(q_next, quat_conj(q_meas))) / dt
+        w = _rotvec_between(q_next, q_meas) / dt
         t = float(dmp.t)
         index = float(np.interp(t, self.fit.demo_t, self._index))
-        done = (
-            t >= self.fit.execution_time
-            and float(np.linalg.norm(p_meas - self._goal_position)) < self.goal_tolerance
-        )
+        d = p_meas - self._goal_position
+        done = t >= self.fit.execution_time and math.sqrt(float(d @ d)) < self.goal_tolerance
         return PlannerStep(
             linear_velocity=v,
             angular_velocity=w,
