@@ -22,9 +22,12 @@ current time, integrates one period and returns the resulting displacement as th
 velocity. So after an interaction the spring-damper and the forcing term of the current
 phase act from wherever the robot was released, and once the phase has decayed only the
 spring towards the goal is left (the behaviour of the paper's Figs. 16–17). The velocity
-state is not reset from the measured motion, so a correction added by the controller
-(admittance C) is not integrated into the DMP. With a robot that follows the command
-exactly, the rollout is the DMP's open-loop rollout.
+state is not reset from the measured motion, so a velocity the controller adds (the
+admittance-C correction, the operator's admittance A) is not integrated into the DMP; the
+displacement it causes is seen through the pose, as for the DS. While the robot is held,
+the velocity state relaxes (time constant ``τ/α_y``) to the DMP's velocity at the held
+pose and current phase. With a robot that follows the command exactly, the rollout is the
+DMP's open-loop rollout.
 
 Model files are of kind ``model-dmp``, version 1 (no pickle): the forcing-term weights,
 start and goal, ``τ``, the gains, the demo samples and the smoothed demo normal force.
@@ -34,7 +37,7 @@ Integration: the position part uses movement_primitives' RK4 step. In version 0.
 step evaluates the forcing term at ``[t, t + dt/2, t + dt]`` of the step's *end* time ``t``,
 one period ahead, which puts the rollout one period ahead of the demo (0.73 mm RMSE on a
 10 s demo at 0.02 s); :func:`_rk4_step` passes it the times shifted back by one period,
-which makes it the standard RK4 step (0.07 mm at 0.02 s). The quaternion part of the
+which makes it the standard RK4 step (0.002 mm at 0.02 s). The quaternion part of the
 ``cartesian`` variant is the library's own Euler integration on 1 ms sub-steps.
 """
 
