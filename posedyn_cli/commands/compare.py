@@ -1,0 +1,59 @@
+"""``posedyn compare``: planner × scenario tables from run directories, golden checks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from posedyn_cli.errors import DataError
+from posedyn_cli.stages.compare import compare_runs
+
+_FILE = click.Path(dir_okay=False, path_type=Path)
+
+
+@click.command(name="compare")
+@click.argument("run_dirs", nargs=-1, required=True,
+                type=click.Path(file_okay=False, path_type=Path))
+@click.option("-o", "--output", type=_FILE, required=True,
+              help="Markdown comparison to write (results, aborted runs, the paper's figures).")
+@click.option("--csv", "csv_path", type=_FILE, default=None,
+              help="Also write the table as CSV (one line per planner x scenario).")
+@click.option("--parquet", "parquet_path", type=_FILE, default=None,
+              help="Also write the table as Parquet.")
+@click.option("--golden", type=_FILE, default=None,
+              help="Golden-metrics TOML to check (e.g. datasets/golden/metrics.toml); exit 1 "
+                   "with a diff when a metric is out of tolerance.")
+@click.option("--write-golden", type=_FILE, default=None,
+              help="Write a golden-metrics TOML from these runs, tolerances from their spread.")
+@click.option("--spread-factor", type=click.FloatRange(min=0, min_open=True), default=3.0,
+              help="With --write-golden: tolerance = max(factor x std over runs, per-metric "
+                   "floor, 2 % of the value).")
+def command(run_dirs: tuple[Path, ...], output: Path, csv_path: Path | None,
+            parquet_path: Path | None, golden: Path | None, write_golden: Path | None,
+            spread_factor: float) -> None:
+    """Compare run directories of `posedyn reproduce`: one row per planner x scenario.
+
+    Prints the Markdown results table and writes OUTPUT (plus CSV/Parquet if asked).
+    Aborted runs are counted and listed, not averaged in. Runs of different pipeline files
+    cannot be mixed in one table.
+    """
+    if golden is not None and write_golden is not None:
+        raise click.UsageError("give either --golden (check) or --write-golden (make), not both")
+    result = compare_runs(run_dirs, output, csv=csv_path, parquet=parquet_path, golden=golden,
+                          write_golden_to=write_golden, spread_factor=spread_factor)
+    click.echo(result.table_markdown)
+    click.echo(f"\nwrote {output}" + "".join(f", {p}" for p in (csv_path, parquet_path) if p))
+    if result.golden_written is not None:
+        click.echo(f"wrote golden metrics {result.golden_written}")
+    if result.golden is not None:
+        report = result.golden
+        for line in report.lines():
+            click.echo(line, err=not report.ok)
+        if not report.ok:
+            n = len(report.failures) + len(report.missing_rows)
+            raise DataError(
+                f"{n} golden check(s) failed against {golden}; if the change is intended, "
+                f"regenerate it from runs of the new code: posedyn compare RUN_DIR... "
+                f"-o {output} --write-golden {golden}"
+            )

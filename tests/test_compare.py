@@ -1,0 +1,182 @@
+"""``posedyn compare``: tables, repeats, aborted runs, bad inputs and the golden check."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pandas as pd
+import pytest
+from click.testing import CliRunner
+from run_dir_fakes import make_run_dir
+
+from posedyn_cli.cli import cli
+from posedyn_cli.io.golden import read_golden
+from posedyn_cli.stages.compare import GOLDEN_KEYS
+
+
+def invoke(*args: str):
+    return CliRunner().invoke(cli, list(args))
+
+
+def row_of(markdown: str, planner: str, scenario: str) -> list[str]:
+    for line in markdown.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if cells[:2] == [planner, scenario]:
+            return cells
+    raise AssertionError(f"no row {planner}/{scenario} in\n{markdown}")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[Path]]:
+    base = tmp_path_factory.mktemp("runs")
+    ds = [make_run_dir(base / f"ds-nominal-{i}", "ds", "nominal", seed=i,
+                       overrides={"force_rmse_n": f, "position_rmse_m": p})
+          for i, (f, p) in enumerate([(0.4, 0.0010), (0.5, 0.0012), (0.6, 0.0014)])]
+    aborted = make_run_dir(base / "ds-nominal-3", "ds", "nominal", seed=3, aborted=True,
+                           abort_reason="contact force 52.1 N over the sensor range (50 N)",
+                           overrides={"force_rmse_n": 9.0})
+    dmp = [make_run_dir(base / f"dmp-interaction-{i}", "dmp", "interaction", seed=i,
+                        overrides={"force_rmse_n": 1.0 + 0.1 * i, "completed": i == 0,
+                                   "resume_distance_max_m": 0.08 + 0.01 * i})
+           for i in range(2)]
+    other = make_run_dir(base / "other-pipeline", "ds", "nominal", pipeline_sha256="f" * 64)
+    degraded = [make_run_dir(base / f"ds-degraded-{i}", "ds", "nominal", seed=i,
+                             overrides={"force_rmse_n": 1.5 + 0.1 * i, "position_rmse_m": 0.0012})
+                for i in range(3)]
+    return {"ds": ds, "aborted": [aborted], "dmp": dmp, "other": [other], "degraded": degraded}
+
+
+def test_table_mean_std_and_aborted(runs: dict[str, list[Path]], tmp_path: Path) -> None:
+    out = tmp_path / "comparison.md"
+    dirs = [str(p) for p in runs["ds"] + runs["aborted"] + runs["dmp"]]
+    res = invoke("compare", *dirs, "-o", str(out), "--csv", str(tmp_path / "c.csv"),
+                 "--parquet", str(tmp_path / "c.parquet"))
+    assert res.exit_code == 0, res.output
+    md = out.read_text()
+    ds = row_of(md, "ds", "nominal")
+    # planner, scenario, runs, aborted, position, orientation, force, max, completion, ...
+    assert ds[2:4] == ["3", "1"]
+    assert ds[4] == "1.20 ± 0.20"          # mm
+    assert ds[6] == "0.50 ± 0.10"          # the aborted run's 9 N is not averaged in
+    assert ds[8] == "3/3"
+    assert ds[10] == "—"                   # no interaction: no resume distance
+    dmp = row_of(md, "dmp", "interaction")
+    assert dmp[8] == "1/2" and dmp[10] == "85.0 ± 7.1"
+    assert "contact force 52.1 N over the sensor range (50 N)" in md
+    assert "ds-nominal-3" in md
+    assert "| ds | nominal | 3 | 1.77 | 1.04 | 4.18 |" in md  # the paper's figures
+    assert "| ds | free-start | — | — | — | 4.44 |" in md
+    assert "0.50 ± 0.10" in res.output      # the table is printed too
+    assert md.index("| ds | nominal | 3 | 1 |") < md.index("| dmp | interaction |")
+    csv = pd.read_csv(tmp_path / "c.csv")
+    pq = pd.read_parquet(tmp_path / "c.parquet")
+    for frame in (csv, pq):
+        r = frame[(frame.planner == "ds") & (frame.scenario == "nominal")].iloc[0]
+        assert r.force_rmse_n_mean == pytest.approx(0.5)
+        assert r.force_rmse_n_std == pytest.approx(0.1)
+        assert r.force_rmse_n_n == 3 and r.aborted == 1 and r.runs == 3
+        assert r.position_rmse_mm_mean == pytest.approx(1.2)
+
+
+def test_single_run_shows_no_spread(runs: dict[str, list[Path]], tmp_path: Path) -> None:
+    res = invoke("compare", str(runs["ds"][0]), "-o", str(tmp_path / "c.md"))
+    assert res.exit_code == 0, res.output
+    assert row_of((tmp_path / "c.md").read_text(), "ds", "nominal")[6] == "0.40"
+
+
+def test_mixed_pipelines_refused(runs: dict[str, list[Path]], tmp_path: Path) -> None:
+    out = tmp_path / "comparison.md"
+    res = invoke("compare", str(runs["ds"][0]), str(runs["other"][0]), "-o", str(out),
+                 "--csv", str(tmp_path / "c.csv"))
+    assert res.exit_code == 1
+    assert "different pipelines" in res.output and "other-pipeline" in res.output
+    assert "Traceback" not in res.output
+    assert not out.exists() and not (tmp_path / "c.csv").exists()
+
+
+def test_missing_files_refused(tmp_path: Path) -> None:
+    d = make_run_dir(tmp_path / "broken")
+    (d / "events.parquet").unlink()
+    out = tmp_path / "comparison.md"
+    res = invoke("compare", str(d), "-o", str(out))
+    assert res.exit_code == 1
+    assert f"{d}: run directory is missing events.parquet" in res.output
+    assert not out.exists()
+    res = invoke("compare", str(tmp_path / "nowhere"), "-o", str(out))
+    assert res.exit_code == 1 and "no such directory" in res.output
+    assert not out.exists()
+
+
+def test_golden_write_then_pass_then_fail(runs: dict[str, list[Path]], tmp_path: Path) -> None:
+    golden = tmp_path / "golden" / "metrics.toml"
+    dirs = [str(p) for p in runs["ds"] + runs["dmp"]]
+    res = invoke("compare", *dirs, "-o", str(tmp_path / "c.md"), "--write-golden", str(golden))
+    assert res.exit_code == 0, res.output
+    g = read_golden(golden, GOLDEN_KEYS)
+    e = g.row("ds", "nominal").metrics["force_rmse_n"]
+    assert e.expected == pytest.approx(0.5)
+    assert e.tolerance == pytest.approx(0.3)             # 3 x std 0.1
+    assert g.row("ds", "nominal").metrics["position_rmse_mm"].tolerance == pytest.approx(0.6)
+    assert g.row("ds", "nominal").metrics["aborted_share"].expected == 0.0
+    assert "real_time_factor" not in g.row("ds", "nominal").metrics
+    assert "resume_distance_mm" not in g.row("ds", "nominal").metrics
+    assert "--write-golden" in golden.read_text()
+
+    res = invoke("compare", *dirs, "-o", str(tmp_path / "c.md"), "--golden", str(golden))
+    assert res.exit_code == 0, res.output
+    assert re.search(r"(\d+) of \1 checks within tolerance", res.output)
+
+    # A regression: force RMSE 1.6 N instead of 0.5 N.
+    bad = [str(p) for p in runs["degraded"] + runs["dmp"]]
+    res = invoke("compare", *bad, "-o", str(tmp_path / "c.md"), "--golden", str(golden))
+    assert res.exit_code == 1
+    assert re.search(r"FAIL ds/nominal force_rmse_n \[force RMSE \(N\)\]: measured 1\.6, "
+                     r"expected 0\.5 ± 0\.3 \(off by \+1\.1", res.output), res.output
+    assert "position_rmse_mm" not in res.output   # unchanged metrics pass silently
+    assert f"--write-golden {golden}" in res.output
+    assert "Traceback" not in res.output
+
+
+def test_golden_aborted_run_and_missing_row_fail(runs: dict[str, list[Path]],
+                                                 tmp_path: Path) -> None:
+    golden = tmp_path / "metrics.toml"
+    dirs = [str(p) for p in runs["ds"] + runs["dmp"]]
+    assert invoke("compare", *dirs, "-o", str(tmp_path / "c.md"), "--write-golden",
+                  str(golden)).exit_code == 0
+    res = invoke("compare", *[str(p) for p in runs["ds"] + runs["aborted"]],
+                 "-o", str(tmp_path / "c.md"), "--golden", str(golden))
+    assert res.exit_code == 1
+    assert "FAIL ds/nominal aborted_share" in res.output
+    assert "FAIL dmp/interaction: the golden file expects this row" in res.output
+
+
+def test_golden_file_errors(runs: dict[str, list[Path]], tmp_path: Path) -> None:
+    golden = tmp_path / "metrics.toml"
+    golden.write_text('[meta]\nschema = "golden-metrics/1"\n\n[[rows]]\nplanner = "ds"\n'
+                      'scenario = "nominal"\n[rows.metrics]\nspeed = { expected = 1, '
+                      'tolerance = 0.1 }\n')
+    out = tmp_path / "c.md"
+    res = invoke("compare", str(runs["ds"][0]), "-o", str(out), "--golden", str(golden))
+    assert res.exit_code == 1
+    assert "unknown metric rows[0].metrics.speed" in res.output
+    assert not out.exists()
+    golden.write_text('[meta]\nschema = "golden-metrics/1"\n[[rows]]\nplanner = "ds"\n'
+                      'scenario = "nominal"\n[rows.metrics]\nforce_rmse_n = { expected = 1, '
+                      'tolerance = -1 }\n')
+    res = invoke("compare", str(runs["ds"][0]), "-o", str(out), "--golden", str(golden))
+    assert res.exit_code == 1 and "tolerance must be >= 0" in res.output
+    res = invoke("compare", str(runs["ds"][0]), "-o", str(out), "--golden",
+                 str(tmp_path / "none.toml"))
+    assert res.exit_code == 1 and "no such golden-metrics file" in res.output
+
+
+def test_usage_errors(runs: dict[str, list[Path]], tmp_path: Path) -> None:
+    res = invoke("compare", str(runs["ds"][0]), "-o", str(tmp_path / "c.md"), "--golden",
+                 str(tmp_path / "a.toml"), "--write-golden", str(tmp_path / "b.toml"))
+    assert res.exit_code == 2 and "not both" in res.output
+    assert invoke("compare", "-o", str(tmp_path / "c.md")).exit_code == 2
+    res = invoke("compare", str(runs["ds"][0]), "-o", str(tmp_path / "c.md"),
+                 "--spread-factor", "0")
+    assert res.exit_code == 2
+    assert not (tmp_path / "c.md").exists()

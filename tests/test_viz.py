@@ -1,0 +1,100 @@
+"""run.rrd written from synthetic data and read back with rerun.chunk.RrdReader."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+from run_dir_fakes import run_frame, straight_demo
+
+from posedyn_cli.errors import DataError
+from posedyn_cli.geometry.quaternion import quat_from_rotvec
+from posedyn_cli.io.run_dir import Event, Subtask, events_frame
+from posedyn_cli.viz.rerun_log import load_mold_mesh, read_rrd_summary, write_run_rrd
+
+N = 120
+
+
+@pytest.fixture(scope="module")
+def rrd(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> tuple[Path, np.ndarray]:
+    demo = straight_demo()
+    t = np.arange(N) * 0.02
+    pos = np.stack([np.linspace(0.4, 0.5, N), np.zeros(N), np.full(N, 0.15)], axis=1)
+    quat = quat_from_rotvec(np.stack([np.zeros(N), np.zeros(N), np.linspace(0, 0.5, N)], 1))
+    sub = np.where(t < 0.5, int(Subtask.REACH), int(Subtask.EXECUTE))
+    df = run_frame(pos, quat, t, sub, fn=np.full(N, 9.0), fd=np.full(N, 10.0))
+    events = events_frame([
+        Event(0.5, "transition", int(Subtask.REACH), int(Subtask.EXECUTE), "|f_z| = 3.2 N >= 3 N"),
+        Event(2.0, "abort", reason="contact force 51 N over the sensor range"),
+    ])
+    mold = load_mold_mesh(repo_root / "datasets" / "mold.stl", [0.5, 0.0, 0.0])
+    arm = np.repeat(np.linspace([0, 0, 0], [0.4, 0, 0.15], 7)[None], N, axis=0)
+    path = tmp_path_factory.mktemp("rrd") / "run.rrd"
+    write_run_rrd(path, df, events, demo=demo, mold=mold, arm_points=arm,
+                  recording_name="ds / nominal", properties={"planner": "ds"})
+    return path, quat
+
+
+def test_rrd_holds_entities_timeline_and_blueprint(rrd: tuple[Path, np.ndarray]) -> None:
+    s = read_rrd_summary(rrd[0])
+    for ep in ("/world/mold", "/world/demo", "/world/tool", "/world/commanded", "/world/tip",
+               "/world/arm", "/plots/force/measured", "/plots/force/desired",
+               "/plots/error/position_mm", "/plots/error/orientation_deg", "/events"):
+        assert ep in s.entity_paths, ep
+    assert s.timelines == ("sim_time",)
+    assert s.has_blueprint
+    assert s.application_id == "posedyn"
+    assert s.rows["/world/tool"] == N and s.rows["/plots/force/measured"] == N
+    assert s.time_range == pytest.approx((0.0, (N - 1) * 0.02))
+    assert "Mesh3D:triangle_indices" in s.components["/world/mold"]
+    assert "LineStrips3D:strips" in s.components["/world/arm"]
+
+
+def test_rrd_events_text_log(rrd: tuple[Path, np.ndarray]) -> None:
+    texts = read_rrd_summary(rrd[0]).event_texts
+    assert texts == ("transition: reach -> execute (|f_z| = 3.2 N >= 3 N)",
+                     "abort (contact force 51 N over the sensor range)")
+
+
+def test_rrd_quaternions_are_xyzw(rrd: tuple[Path, np.ndarray]) -> None:
+    path, quat = rrd
+    got = []
+    for chunk in RrdReader(path).stream().collect().stream():
+        if chunk.entity_path == "/world/tool" and not chunk.is_static:
+            got += [row[0] for row in chunk.to_record_batch().column(
+                "Transform3D:quaternion").to_pylist()]
+    np.testing.assert_allclose(np.array(got), quat[:, [1, 2, 3, 0]], atol=1e-6)
+
+
+def test_rrd_pose_errors_are_logged_in_mm(rrd: tuple[Path, np.ndarray]) -> None:
+    vals = []
+    for chunk in RrdReader(rrd[0]).stream().collect().stream():
+        if chunk.entity_path == "/plots/error/orientation_deg" and not chunk.is_static:
+            vals += [row[0] for row in chunk.to_record_batch().column("Scalars:scalars")
+                     .to_pylist()]
+    np.testing.assert_allclose(vals, np.degrees(np.linspace(0, 0.5, N)), atol=1e-6)
+
+
+def test_summary_of_missing_or_foreign_file(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="no such file"):
+        read_rrd_summary(tmp_path / "nope.rrd")
+    junk = tmp_path / "junk.rrd"
+    junk.write_bytes(b"not a rerun file at all")
+    with pytest.raises(DataError, match="junk.rrd"):
+        read_rrd_summary(junk)
+
+
+def test_arm_points_shape_is_checked(tmp_path: Path) -> None:
+    demo = straight_demo()
+    df = run_frame(demo.positions, demo.quaternions, demo.t, np.full(len(demo), 2),
+                   np.zeros(len(demo)), np.zeros(len(demo)))
+    with pytest.raises(ValueError, match="arm_points"):
+        write_run_rrd(tmp_path / "a.rrd", df, events_frame([]), arm_points=np.zeros((3, 7, 3)))
+    assert not (tmp_path / "a.rrd").exists()
+
+
+def test_missing_mold_file(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="no such mold file"):
+        load_mold_mesh(tmp_path / "mold.stl", [0, 0, 0])
