@@ -1,0 +1,78 @@
+"""``posedyn reproduce``: the contact task in the MuJoCo cell under a scenario (paper §3.2)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from posedyn_cli.errors import SimulationError
+from posedyn_cli.stages.reproduce import command_line, format_summary, reproduce
+from posedyn_cli.stages.reproduce_run import PLANNERS
+
+_FILE = click.Path(dir_okay=False, path_type=Path)
+
+
+@click.command(name="reproduce")
+@click.option("--pipeline", type=_FILE, required=True,
+              help="Pipeline TOML: [mold], [cell], [operator], [reproduce], "
+                   "[control.admittance_c], [control.interaction], [supervisor], "
+                   "[scenarios.*], optional [metrics].")
+@click.option("--model", type=_FILE, default=None,
+              help="Model file from `posedyn fit`: model-ds for --planner ds, model-dmp for "
+                   "--planner dmp (not used by offline).")
+@click.option("--demo", type=_FILE, required=True,
+              help="Demo 2 Parquet: played back by --planner offline; the metrics' reference.")
+@click.option("--planner", type=click.Choice(PLANNERS), required=True,
+              help="ds: pose DS (time-invariant); dmp: DMP (time-driven); offline: the demo "
+                   "played back against time.")
+@click.option("--scenario", required=True,
+              help="Name of a [scenarios.NAME] table (nominal, free-start, interaction, ...).")
+@click.option("-o", "--output", "output", type=click.Path(file_okay=False, path_type=Path),
+              required=True, help="Run directory to write (replaced atomically).")
+@click.option("--seed", type=int, default=0, help="Seed of the sensor noise (and variations).")
+@click.option("--repeats", type=click.IntRange(min=1), default=1,
+              help="Seeded variations (noise, operator timing and pull, friction) run in "
+                   "parallel into OUTPUT/rep-XX with OUTPUT/repeats.json.")
+@click.option("--jobs", type=click.IntRange(min=1), default=None,
+              help="Worker processes for --repeats. Default: the CPU count.")
+@click.option("--control-period", type=float, default=None,
+              help="Control period, s (paper 0.02; UR e-series 0.002). Default: "
+                   "[reproduce].control_period.")
+@click.option("--progress/--no-progress", default=None,
+              help="Show a progress bar. Default: when stderr is a terminal.")
+def command(pipeline: Path, model: Path | None, demo: Path, planner: str, scenario: str,
+            output: Path, seed: int, repeats: int, jobs: int | None,
+            control_period: float | None, progress: bool | None) -> None:
+    """Reproduce the demonstrated task with a planner in the simulated cell.
+
+    Subtasks (paper Fig. 4): reach contact (alpha 0.18), execute (alpha 1) under the
+    planner velocity plus admittance C along the tool axis; interact (a hand pulls the
+    handle) under the planner velocity plus admittance A. Writes OUTPUT/run.parquet,
+    events.parquet, metrics.json and run.rrd. A safety stop still writes the run, marked
+    aborted, and exits with status 1.
+    """
+    show = sys.stderr.isatty() if progress is None else progress
+    bar = None
+    callback = None
+    if show and repeats == 1:
+        from tqdm import tqdm
+
+        bar = tqdm(total=None, unit="sim s", desc=f"{planner}/{scenario}", leave=False,
+                   bar_format="{desc}: {n:.1f} sim s [{elapsed}, {rate_fmt}]")
+
+        def callback(t: float) -> None:
+            if t - bar.n >= 0.5:
+                bar.update(t - bar.n)
+
+    try:
+        result = reproduce(pipeline, demo, model, planner, scenario, output, seed=seed,
+                           repeats=repeats, control_period=control_period, jobs=jobs,
+                           progress=callback, command=command_line())
+    finally:
+        if bar is not None:
+            bar.close()
+    click.echo(format_summary(result))
+    if result.aborted:
+        raise SimulationError("run aborted (saved, marked aborted): " + "; ".join(result.aborted))

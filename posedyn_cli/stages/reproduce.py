@@ -1,0 +1,227 @@
+"""The ``reproduce`` stage: run a planner in the MuJoCo cell under a scenario, write a run dir.
+
+One run writes ``RUN_DIR/{run.parquet, events.parquet, metrics.json, run.rrd}``
+(:mod:`posedyn_cli.io.run_dir`). With ``repeats > 1`` each repeat ``k`` runs with seed
+``seed + k`` and the seeded variations of ``[reproduce.variations]`` (sensor noise,
+operator timing and pull, friction), in parallel worker processes, into
+``RUN_DIR/rep-XX``, and ``RUN_DIR/repeats.json`` summarises them (mean and spread).
+
+A run that ends with a safety stop (force over the sensor range, joint or speed limit, no
+progress) is still written, marked aborted; :func:`reproduce` reports it and the command
+exits with status 1.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import multiprocessing
+import os
+import shlex
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from posedyn_cli.config import load_pipeline, section
+from posedyn_cli.errors import ConfigError
+from posedyn_cli.geometry.mold import MoldConfig
+from posedyn_cli.io.atomic import atomic_path
+from posedyn_cli.io.run_dir import RunInfo, file_sha256, write_run_dir
+from posedyn_cli.io.trajectory import read_trajectory
+from posedyn_cli.stages.reproduce_config import load_reproduce_settings
+from posedyn_cli.stages.reproduce_run import PLANNERS, RunOutcome, RunRequest, simulate
+from posedyn_cli.viz.rerun_log import load_mold_mesh, write_run_rrd
+
+#: Metrics summarised over repeats in ``repeats.json``.
+SUMMARY_KEYS = ("position_rmse_m", "orientation_rmse_rad", "force_rmse_n", "max_force_error_n",
+                "coverage", "final_distance_m", "resume_distance_max_m", "impact_ratio",
+                "duration_s", "real_time_factor")
+
+
+@dataclass(frozen=True)
+class ReproduceResult:
+    """What :func:`reproduce` did.
+
+    Attributes
+    ----------
+    run_dirs : list of Path
+        The run directories written (one, or one per repeat).
+    metrics : list of dict
+        Their ``metrics.json`` contents (as computed).
+    aborted : list of str
+        ``"<dir>: <reason>"`` for each aborted run.
+    """
+
+    run_dirs: list[Path]
+    metrics: list[dict[str, Any]]
+    aborted: list[str]
+
+
+def _check_request(request: RunRequest) -> None:
+    if request.planner not in PLANNERS:
+        raise ConfigError(f"--planner must be one of {', '.join(PLANNERS)}, "
+                          f"got {request.planner!r}")
+    if request.control_period is not None and not request.control_period > 0:
+        raise ConfigError(f"--control-period must be > 0 s, got {request.control_period}")
+
+
+def _write(out: Path, request: RunRequest, outcome: RunOutcome, command: str | None) -> Path:
+    pipeline = load_pipeline(request.pipeline)
+    mold = section(pipeline, "mold", MoldConfig)
+    mesh = load_mold_mesh(pipeline.resolve(mold.stl), mold.position)
+    demo = read_trajectory(request.demo, kinds=("demo", "trajectory"), min_rows=3)
+    aborted = outcome.end_state == "aborted"
+    info = RunInfo(
+        planner=outcome.planner_name, scenario=request.scenario, pipeline=str(request.pipeline),
+        pipeline_sha256=file_sha256(request.pipeline), seed=request.seed, aborted=aborted,
+        abort_reason=outcome.abort_reason, wall_time_s=outcome.wall_time,
+        model=None if request.model is None else str(request.model),
+        model_sha256=None if request.model is None else file_sha256(request.model),
+        demo=str(request.demo), control_period=outcome.metrics.get("control_period_s"),
+        command=command, extra={"end_state": outcome.end_state, **_jsonable(outcome.extra)},
+    )
+    name = f"{outcome.planner_name} / {request.scenario} / seed {request.seed}"
+
+    def rrd(path: Path) -> None:
+        write_run_rrd(path, outcome.run, outcome.events, demo=demo, mold=mesh,
+                      arm_points=outcome.arm_points, recording_name=name,
+                      properties={"end": outcome.end_state,
+                                  "abort_reason": outcome.abort_reason or ""})
+
+    return write_run_dir(out, outcome.run, outcome.events, outcome.metrics, info, rrd)
+
+
+def _jsonable(d: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, np.ndarray):
+            v = v.tolist()
+        elif isinstance(v, np.generic):
+            v = v.item()
+        elif isinstance(v, list | tuple):
+            v = [float(x) for x in v]
+        out[k] = v
+    return out
+
+
+def _one(args: tuple[RunRequest, Path, str | None]) -> tuple[Path, dict[str, Any], str | None]:
+    request, out, command = args
+    outcome = simulate(request)
+    path = _write(out, request, outcome, command)
+    metrics = json.loads((path / "metrics.json").read_text())
+    reason = outcome.abort_reason if outcome.end_state == "aborted" else None
+    return path, metrics, reason
+
+
+def reproduce(
+    pipeline: Path, demo: Path, model: Path | None, planner: str, scenario: str, out: Path,
+    seed: int = 0, repeats: int = 1, control_period: float | None = None,
+    jobs: int | None = None, progress: Callable[[float], None] | None = None,
+    command: str | None = None,
+) -> ReproduceResult:
+    """Run the reproduction(s) and write the run directory (or one per repeat).
+
+    Parameters
+    ----------
+    pipeline, demo : Path
+        Pipeline file and demo 2 (the offline planner's trajectory and the metrics'
+        reference).
+    model : Path or None
+        Model file of kind ``model-ds`` (``planner="ds"``) or ``model-dmp`` (``"dmp"``).
+    planner : {"ds", "dmp", "offline"}
+    scenario : str
+        Name of a ``[scenarios.*]`` table.
+    out : Path
+        The run directory.
+    seed : int
+        Seed of the run (repeat k uses ``seed + k``).
+    repeats : int
+        Number of seeded variations (``>= 1``); above 1 they run in parallel.
+    control_period : float, optional
+        Overrides ``[reproduce].control_period``, s.
+    jobs : int, optional
+        Worker processes for repeats (default: the CPU count).
+    progress : callable, optional
+        Called with the simulated time (s) of a single run.
+    command : str, optional
+        The command line, stored in the run's metadata.
+
+    Raises
+    ------
+    ConfigError, DataError
+        Before anything runs, for bad options, pipeline tables or input files.
+    """
+    request = RunRequest(Path(pipeline), Path(demo), None if model is None else Path(model),
+                         planner, scenario, seed, False, control_period)
+    _check_request(request)
+    if repeats < 1:
+        raise ConfigError(f"--repeats must be >= 1, got {repeats}")
+    load_reproduce_settings(load_pipeline(request.pipeline), scenario)  # fail early
+    out = Path(out)
+    if repeats == 1:
+        outcome = simulate(request, progress)
+        path = _write(out, request, outcome, command)
+        metrics = json.loads((path / "metrics.json").read_text())
+        aborted = ([f"{path}: {outcome.abort_reason}"] if outcome.end_state == "aborted"
+                   else [])
+        return ReproduceResult([path], [metrics], aborted)
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = [(replace(request, seed=seed + k, vary=True), out / f"rep-{k:02d}", command)
+             for k in range(repeats)]
+    workers = max(1, min(repeats, jobs or os.cpu_count() or 1))
+    if workers == 1:
+        results = [_one(t) for t in tasks]
+    else:
+        ctx = multiprocessing.get_context("spawn" if sys.platform == "darwin" else "fork")
+        with ctx.Pool(workers) as pool:
+            results = pool.map(_one, tasks, chunksize=1)
+    dirs = [r[0] for r in results]
+    metrics = [r[1] for r in results]
+    aborted = [f"{r[0]}: {r[2]}" for r in results if r[2] is not None]
+    _write_summary(out / "repeats.json", request, dirs, metrics)
+    return ReproduceResult(dirs, metrics, aborted)
+
+
+def _write_summary(path: Path, request: RunRequest, dirs: list[Path],
+                   metrics: list[dict[str, Any]]) -> None:
+    summary: dict[str, Any] = {"planner": metrics[0].get("planner"),
+                               "scenario": request.scenario, "repeats": len(dirs),
+                               "runs": [d.name for d in dirs],
+                               "completed": sum(bool(m.get("completed")) for m in metrics),
+                               "aborted": sum(bool(m.get("aborted")) for m in metrics)}
+    for key in SUMMARY_KEYS:
+        vals = np.array([m.get(key) for m in metrics if isinstance(m.get(key), int | float)],
+                        dtype=float)
+        vals = vals[np.isfinite(vals)]
+        summary[key] = ({"mean": float(vals.mean()), "std": float(vals.std(ddof=1))
+                         if vals.size > 1 else 0.0, "min": float(vals.min()),
+                         "max": float(vals.max()), "n": int(vals.size)} if vals.size else None)
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps(summary, indent=2) + "\n")
+
+
+def command_line() -> str:
+    """The current process's command line, shell-quoted (stored in the run metadata)."""
+    return " ".join(shlex.quote(a) for a in sys.argv)
+
+
+def format_summary(result: ReproduceResult) -> str:
+    """A few lines for the terminal: where it went and the headline metrics."""
+    lines = []
+    for path, m in zip(result.run_dirs, result.metrics, strict=True):
+        def f(key: str, scale: float, unit: str, m: dict[str, Any] = m) -> str:
+            v = m.get(key)
+            return (f"{v * scale:.2f} {unit}" if isinstance(v, int | float) and math.isfinite(v)
+                    else "n/a")
+        lines.append(
+            f"{path}: {m.get('planner')} / {m.get('scenario')}: "
+            f"pos {f('position_rmse_m', 1e3, 'mm')}, "
+            f"ori {f('orientation_rmse_rad', 180 / math.pi, 'deg')}, "
+            f"force {f('force_rmse_n', 1, 'N')} RMSE; coverage {f('coverage', 100, '%')}; "
+            f"{'completed' if m.get('completed') else 'not completed'} "
+            f"({m.get('end_state', '?')}), {f('real_time_factor', 1, 'x')} real time")
+    return "\n".join(lines)

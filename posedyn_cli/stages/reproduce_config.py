@@ -1,0 +1,217 @@
+"""The pipeline tables of ``reproduce``: ``[reproduce]``, ``[control.admittance_c]``,
+``[control.interaction]``, ``[supervisor]`` and ``[scenarios.<name>]``.
+
+Units are SI (m, s, N). Every table is read with :func:`posedyn_cli.config.section`, so a
+missing, unknown or mistyped key is a ConfigError naming the file and the dotted key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from posedyn_cli.config import PipelineFile, section
+from posedyn_cli.control.admittance import AdmittanceParams
+from posedyn_cli.control.force_admittance import AdmittanceCParams
+from posedyn_cli.control.supervisor import SupervisorParams
+from posedyn_cli.errors import ConfigError
+
+Six = tuple[float, float, float, float, float, float]
+Three = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class VariationConfig:
+    """Seeded variations of ``--repeats`` (``[reproduce.variations]``).
+
+    Attributes
+    ----------
+    noise_scale : float
+        Sensor-noise σ drawn uniformly in ``[1 − s, 1 + s]`` × the ``[cell]`` value.
+    friction_scale : float
+        Friction coefficient drawn in ``[1 − s, 1 + s]`` × the ``[cell]`` value.
+    timing_jitter : float
+        Each interaction's grab time shifted uniformly by ``± timing_jitter`` s.
+    pull_scale : float
+        Each interaction's hand displacement scaled in ``[1 − s, 1 + s]``.
+    """
+
+    noise_scale: float = 0.3
+    friction_scale: float = 0.1
+    timing_jitter: float = 0.5
+    pull_scale: float = 0.15
+
+    def __post_init__(self) -> None:
+        for name in ("noise_scale", "friction_scale", "pull_scale"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"{name} must be in [0, 1)")
+        if self.timing_jitter < 0:
+            raise ValueError("timing_jitter must be >= 0")
+
+
+@dataclass(frozen=True)
+class ReproduceConfig:
+    """The ``[reproduce]`` table.
+
+    Attributes
+    ----------
+    control_period : float
+        Period of the control loop, s (paper 0.02; the UR e-series takes 0.002); replaces
+        ``[cell].control_period`` for the run; ``--control-period`` overrides it.
+    max_linear_speed, max_angular_speed : float
+        Caps on the commanded twist of both motion controllers, m/s and rad/s.
+    planner_max_linear_speed, planner_max_angular_speed : float
+        Speed caps passed to the DS planner, m/s and rad/s.
+    duration_factor, duration_margin : float
+        A run is aborted when not done within ``duration_factor`` × the demo duration
+        + the scenario's interaction time + ``duration_margin`` s.
+    variations : VariationConfig
+        What ``--repeats`` varies.
+    """
+
+    control_period: float = 0.02
+    max_linear_speed: float = 0.25
+    max_angular_speed: float = 1.0
+    planner_max_linear_speed: float = 0.1
+    planner_max_angular_speed: float = 0.5
+    duration_factor: float = 3.0
+    duration_margin: float = 20.0
+    variations: VariationConfig = field(default_factory=VariationConfig)
+
+    def __post_init__(self) -> None:
+        if not self.control_period > 0:
+            raise ValueError("control_period must be > 0")
+        for name in ("max_linear_speed", "max_angular_speed", "planner_max_linear_speed",
+                     "planner_max_angular_speed", "duration_factor"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0")
+        if self.duration_margin < 0:
+            raise ValueError("duration_margin must be >= 0")
+
+
+@dataclass(frozen=True)
+class InteractionParams:
+    """The ``[control.interaction]`` table: admittance A during subtask 3 (eq. 18).
+
+    Attributes
+    ----------
+    mass : 6 floats
+        kg, kg·m² (paper diag(0.8, 0.8, 0.8, 0.1, 0.1, 0.1)).
+    damping : 6 floats
+        N·s/m, N·m·s/rad (paper 0.4 on every axis).
+    """
+
+    mass: Six = (0.8, 0.8, 0.8, 0.1, 0.1, 0.1)
+    damping: Six = (0.4, 0.4, 0.4, 0.4, 0.4, 0.4)
+
+    def __post_init__(self) -> None:
+        AdmittanceParams(self.mass, self.damping)
+
+    @property
+    def admittance(self) -> AdmittanceParams:
+        """As controller-A parameters."""
+        return AdmittanceParams(self.mass, self.damping)
+
+
+@dataclass(frozen=True)
+class InteractionSpec:
+    """One operator interaction of a scenario: grab, pull, hold, release.
+
+    Attributes
+    ----------
+    at : float
+        When the hand grabs the handle, as a fraction of the demo duration after the start.
+    pull : 3 floats
+        Where the hand takes the handle, m: a displacement from the grip point at the grab,
+        in the tool axes at that moment (−z is off the mold, y along the motion).
+    pull_time : float
+        Time to move the hand over ``pull`` (smooth start and stop), s.
+    hold_time : float
+        Time the hand then holds still, s.
+    release_time : float
+        Time over which the hand lets go (its force fades to zero), s.
+    """
+
+    at: float
+    pull: Three
+    pull_time: float = 1.0
+    hold_time: float = 3.0
+    release_time: float = 0.2
+
+    def __post_init__(self) -> None:
+        if self.at < 0:
+            raise ValueError("at must be >= 0")
+        if self.pull_time <= 0 or self.hold_time < 0 or self.release_time <= 0:
+            raise ValueError("pull_time and release_time must be > 0, hold_time >= 0")
+
+    @property
+    def duration(self) -> float:
+        """Total time the hand is on the handle, s."""
+        return self.pull_time + self.hold_time + self.release_time
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """A ``[scenarios.<name>]`` table.
+
+    Attributes
+    ----------
+    start_offset : float
+        Start this far back from the demo's first pose along the tool axis (−z_E), m;
+        0 starts in contact at the demo start (subtask 2), > 0 in free space (subtask 1).
+    interactions : list of InteractionSpec
+        The operator's interactions (``[[scenarios.<name>.interactions]]``), in time order.
+    description : str
+        One line for reports.
+    """
+
+    start_offset: float = 0.0
+    interactions: list[InteractionSpec] = field(default_factory=list)
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if self.start_offset < 0:
+            raise ValueError("start_offset must be >= 0")
+        ats = [i.at for i in self.interactions]
+        if any(b <= a for a, b in zip(ats, ats[1:], strict=False)):
+            raise ValueError("interactions must be in increasing order of 'at'")
+
+
+@dataclass(frozen=True)
+class ReproduceSettings:
+    """Everything ``reproduce`` reads from the pipeline file besides the cell."""
+
+    reproduce: ReproduceConfig
+    admittance_c: AdmittanceCParams
+    interaction: InteractionParams
+    supervisor: SupervisorParams
+    scenario: ScenarioConfig
+    scenario_name: str
+
+
+def scenario_names(pipeline: PipelineFile) -> list[str]:
+    """Names of the ``[scenarios.*]`` tables."""
+    table = pipeline.data.get("scenarios", {})
+    return sorted(table) if isinstance(table, dict) else []
+
+
+def load_reproduce_settings(pipeline: PipelineFile, scenario: str) -> ReproduceSettings:
+    """Read the reproduce tables and one scenario.
+
+    Raises
+    ------
+    ConfigError
+        A table or key is missing or invalid, or there is no such scenario.
+    """
+    names = scenario_names(pipeline)
+    if scenario not in names:
+        known = ", ".join(names) if names else "none"
+        raise ConfigError(f"no scenario [scenarios.{scenario}] (defined: {known})",
+                          pipeline.path)
+    return ReproduceSettings(
+        reproduce=section(pipeline, "reproduce", ReproduceConfig),
+        admittance_c=section(pipeline, "control.admittance_c", AdmittanceCParams),
+        interaction=section(pipeline, "control.interaction", InteractionParams),
+        supervisor=section(pipeline, "supervisor", SupervisorParams),
+        scenario=section(pipeline, f"scenarios.{scenario}", ScenarioConfig),
+        scenario_name=scenario,
+    )

@@ -1,0 +1,299 @@
+"""One reproduction in the MuJoCo cell: build the cell, planner and controllers, run, log.
+
+:func:`simulate` is the unit that ``reproduce`` runs once, or once per repeat in a worker
+process; it returns plain data (the run table, the events, the metrics) so that the
+caller writes the run directory.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from posedyn_cli.config import load_pipeline, section
+from posedyn_cli.control.episode import EpisodeControllers, EpisodeLog, run_episode
+from posedyn_cli.control.motion import ContactMotion, InteractionMotion, SpeedLimits
+from posedyn_cli.control.robot import RobotState
+from posedyn_cli.control.sensing import rotation_matrix
+from posedyn_cli.control.supervisor import (
+    ABORTED,
+    DONE,
+    EXECUTE,
+    INCOMPLETE,
+    INTERACT,
+    REACH,
+    Supervisor,
+)
+from posedyn_cli.errors import ConfigError, DataError, SimulationError
+from posedyn_cli.io.model_file import load_model
+from posedyn_cli.io.run_dir import Event as RunEvent
+from posedyn_cli.io.run_dir import Subtask, events_frame
+from posedyn_cli.io.trajectory import Trajectory, read_trajectory
+from posedyn_cli.learning.models import MODEL_KINDS, planner_from_model_file
+from posedyn_cli.learning.planner import Planner
+from posedyn_cli.learning.playback import OfflinePlanner
+from posedyn_cli.metrics import MetricSettings, compute_run_metrics
+from posedyn_cli.sim.cell import Cell
+from posedyn_cli.sim.config import CellConfig, OperatorConfig
+from posedyn_cli.sim.setup import mold_field_from_pipeline
+from posedyn_cli.stages.reproduce_config import (
+    InteractionSpec,
+    ReproduceSettings,
+    load_reproduce_settings,
+)
+from posedyn_cli.stages.reproduce_hand import ScheduledHand
+
+PLANNERS = ("ds", "dmp", "offline")
+_MODEL_KIND = {"ds": "model-ds", "dmp": "model-dmp"}
+_CODES = {REACH: int(Subtask.REACH), EXECUTE: int(Subtask.EXECUTE),
+          INTERACT: int(Subtask.INTERACTION), DONE: int(Subtask.DONE)}
+
+
+@dataclass(frozen=True)
+class RunRequest:
+    """What one reproduction needs (picklable, for worker processes).
+
+    Attributes
+    ----------
+    pipeline, demo : Path
+        The pipeline file and demo 2.
+    model : Path or None
+        The model file (None for ``offline``).
+    planner : str
+        ``ds``, ``dmp`` or ``offline``.
+    scenario : str
+        Name of a ``[scenarios.*]`` table.
+    seed : int
+        Seed of the sensor noise and (with ``vary``) of the variations.
+    vary : bool
+        Draw the ``[reproduce.variations]`` from the seed (repeats).
+    control_period : float or None
+        Overrides ``[reproduce].control_period``.
+    """
+
+    pipeline: Path
+    demo: Path
+    model: Path | None
+    planner: str
+    scenario: str
+    seed: int = 0
+    vary: bool = False
+    control_period: float | None = None
+
+
+@dataclass
+class RunOutcome:
+    """The result of :func:`simulate`: tables, metrics and how the run ended."""
+
+    run: pd.DataFrame
+    events: pd.DataFrame
+    metrics: dict[str, Any]
+    planner_name: str
+    end_state: str
+    abort_reason: str | None
+    wall_time: float
+    arm_points: np.ndarray
+    extra: dict[str, Any]
+
+
+def load_run_planner(request: RunRequest, demo: Trajectory, settings: ReproduceSettings
+                     ) -> tuple[Planner, str]:
+    """Build the planner of the request; returns it and its run name.
+
+    Raises
+    ------
+    ConfigError
+        ``--planner ds|dmp`` without a model, or with a model of the other kind.
+    DataError
+        The model file cannot be used.
+    """
+    if request.planner == "offline":
+        if not demo.has_wrench:
+            raise DataError("offline playback needs the demo's wrench columns (fx..tz)",
+                            request.demo)
+        return OfflinePlanner.from_demo(demo), "offline"
+    if request.model is None:
+        raise ConfigError(f"--planner {request.planner} needs --model")
+    model = load_model(request.model, MODEL_KINDS)
+    wanted = _MODEL_KIND[request.planner]
+    if model.kind != wanted:
+        raise ConfigError(
+            f"--planner {request.planner} needs a {wanted} file, --model {request.model} is "
+            f"a {model.kind} (fit it with --method {request.planner})")
+    cfg = settings.reproduce
+    if request.planner == "ds":
+        planner = planner_from_model_file(model, request.model,
+                                          max_linear_speed=cfg.planner_max_linear_speed,
+                                          max_angular_speed=cfg.planner_max_angular_speed)
+        return planner, "ds"
+    planner = planner_from_model_file(model, request.model)
+    variant = str(getattr(getattr(planner, "fit", None), "variant", "joint7"))
+    return planner, "dmp" if variant == "joint7" else f"dmp-{variant}"
+
+
+def _start_pose(demo: Trajectory, offset: float) -> tuple[np.ndarray, np.ndarray]:
+    p0, q0 = demo.positions[0], demo.quaternions[0]
+    return p0 - offset * rotation_matrix(q0)[:, 2], q0
+
+
+def _variations(request: RunRequest, settings: ReproduceSettings, cell_cfg: CellConfig
+                ) -> tuple[dict[str, float], list[InteractionSpec]]:
+    specs = list(settings.scenario.interactions)
+    facts = {"noise_force": cell_cfg.noise_force, "noise_torque": cell_cfg.noise_torque,
+             "friction": cell_cfg.friction}
+    if not request.vary:
+        return facts, specs
+    v = settings.reproduce.variations
+    rng = np.random.default_rng([request.seed, 7919])
+    k = 1.0 + v.noise_scale * rng.uniform(-1, 1)
+    facts["noise_force"] *= k
+    facts["noise_torque"] *= k
+    facts["friction"] *= 1.0 + v.friction_scale * rng.uniform(-1, 1)
+    varied = []
+    for spec in specs:
+        shift = v.timing_jitter * rng.uniform(-1, 1)
+        scale = 1.0 + v.pull_scale * rng.uniform(-1, 1)
+        varied.append(dataclasses.replace(spec, pull=tuple(scale * np.asarray(spec.pull))))
+        facts_key = f"interaction_{len(varied)}"
+        facts[f"{facts_key}_time_shift_s"] = shift
+        facts[f"{facts_key}_pull_scale"] = scale
+    return facts, varied
+
+
+def simulate(request: RunRequest, progress: Callable[[float], None] | None = None
+             ) -> RunOutcome:
+    """Run one reproduction and compute its metrics (nothing is written).
+
+    Raises
+    ------
+    ConfigError, DataError
+        Bad pipeline, options or input files. A safety stop or a simulation error during
+        the run does not raise: it ends the run, which is returned with ``end_state``
+        ``"aborted"`` and the reason.
+    """
+    pipeline = load_pipeline(request.pipeline)
+    settings = load_reproduce_settings(pipeline, request.scenario)
+    demo = read_trajectory(request.demo, kinds=("demo", "trajectory"), min_rows=3)
+    planner, planner_name = load_run_planner(request, demo, settings)
+    period = request.control_period or settings.reproduce.control_period
+    base_cfg = section(pipeline, "cell", CellConfig)
+    try:
+        cell_cfg = dataclasses.replace(base_cfg, control_period=float(period))
+    except ValueError as exc:
+        raise ConfigError(f"control period {period} s does not fit [cell].timestep "
+                          f"{base_cfg.timestep} s ({exc})", request.pipeline) from None
+    operator_cfg = section(pipeline, "operator", OperatorConfig)
+    metric_settings = section(pipeline, "metrics", MetricSettings, required=False)
+    facts, specs = _variations(request, settings, cell_cfg)
+    cell = Cell(cell_cfg, mold_field_from_pipeline(pipeline, cell_cfg), seed=request.seed)
+    cell.set_noise(facts["noise_force"], facts["noise_torque"], seed=request.seed)
+    cell.set_friction(facts["friction"])
+
+    duration = float(demo.t[-1] - demo.t[0])
+    grab_times = [spec.at * duration + facts.get(f"interaction_{i + 1}_time_shift_s", 0.0)
+                  for i, spec in enumerate(specs)]
+    hand = ScheduledHand.from_specs(specs, grab_times, operator_cfg)
+    cell.set_hand(hand if specs else None)
+    start_p, start_q = _start_pose(demo, settings.scenario.start_offset)
+    try:
+        cell.reset(start_p, start_q)
+    except SimulationError as exc:
+        raise ConfigError(f"[scenarios.{request.scenario}]: cannot start there ({exc})",
+                          request.pipeline) from None
+
+    sp = settings.supervisor
+    limits = SpeedLimits(settings.reproduce.max_linear_speed,
+                         settings.reproduce.max_angular_speed)
+    max_duration = (settings.reproduce.duration_factor * duration
+                    + sum(s.duration for s in specs) + settings.reproduce.duration_margin)
+    supervisor = Supervisor(sp, demo.positions[-1], max_duration, float(len(demo) - 1),
+                            EXECUTE if settings.scenario.start_offset == 0 else REACH)
+    controllers = EpisodeControllers(
+        ContactMotion.from_params(settings.admittance_c, limits),
+        InteractionMotion.from_params(settings.interaction.admittance, limits),
+        supervisor,
+    )
+    arm: list[np.ndarray] = []
+    hand_wrench: list[np.ndarray] = []
+
+    def hook(t: float, state: RobotState) -> None:
+        arm.append(cell.link_poses().positions)
+        hand_wrench.append(cell.hand_wrench)
+
+    log = run_episode(cell, planner, controllers, hook=hook, progress=progress)
+    # the last row has no command after it: repeat the last arm pose and hand wrench
+    while len(arm) < len(log):
+        arm.append(cell.link_poses().positions)
+        hand_wrench.append(cell.hand_wrench)
+    run_df = run_table(log, np.asarray(hand_wrench))
+    events = run_events(log, hand.events(duration_limit=float(run_df["t"].iloc[-1])))
+    metrics = compute_run_metrics(run_df, events, demo, metric_settings)
+    metrics.update(end_state=log.final_subtask, subtask_transitions=len(log.events),
+                   control_period_s=float(period),
+                   step_time_median_s=float(np.median(run_df["step_time"])),
+                   step_time_max_s=float(np.max(run_df["step_time"])))
+    facts.update(grab_times_s=grab_times, start_offset_m=settings.scenario.start_offset)
+    return RunOutcome(run_df, events, metrics, planner_name, log.final_subtask,
+                      log.abort_reason, log.wall_time, np.asarray(arm), facts)
+
+
+def run_table(log: EpisodeLog, hand_wrench: np.ndarray) -> pd.DataFrame:
+    """The ``run.parquet`` columns (:mod:`posedyn_cli.io.run_dir`) from an episode log.
+
+    Extra columns: ``op_fx … op_tz`` (operator wrench S_in − S_out, {B}, about the tip),
+    ``hand_fx … hand_tz`` (the wrench the simulated hand applied, {B}, at the handle),
+    ``dvz`` (admittance-C correction speed along z_E, m/s), ``subtask_name``.
+    """
+    a = log.arrays()
+    cols: dict[str, np.ndarray] = {"t": a["t"].astype(float)}
+    for i, c in enumerate("xyz"):
+        cols[c] = a["position"][:, i]
+    for i, c in enumerate(("qw", "qx", "qy", "qz")):
+        cols[c] = a["quaternion"][:, i]
+    for i, c in enumerate(("cx", "cy", "cz")):
+        cols[c] = a["command_position"][:, i]
+    for i, c in enumerate(("cqw", "cqx", "cqy", "cqz")):
+        cols[c] = a["command_quaternion"][:, i]
+    names = ("x", "y", "z")
+    for i, c in enumerate(("fx", "fy", "fz", "tx", "ty", "tz")):
+        cols[c] = a["contact"][:, i]
+    for i, n in enumerate(names):
+        cols[f"fin_{n}"] = a["inner"][:, i]
+        cols[f"tin_{n}"] = a["inner"][:, 3 + i]
+        cols[f"fout_{n}"] = a["outer"][:, i]
+        cols[f"tout_{n}"] = a["outer"][:, 3 + i]
+    cols["fd"] = a["desired_force"].astype(float)
+    cols["fn"] = a["normal_force"].astype(float)
+    cols["subtask"] = np.array([_CODES.get(s, -1) for s in a["subtask"]], dtype=np.int64)
+    cols["alpha"] = a["alpha"].astype(float)
+    cols["step_time"] = a["step_time"].astype(float)
+    cols["demo_index"] = a["demo_index"].astype(float)
+    for i, c in enumerate(("op_fx", "op_fy", "op_fz", "op_tx", "op_ty", "op_tz")):
+        cols[c] = a["operator"][:, i]
+    hw = hand_wrench.reshape(len(log), 6) if len(hand_wrench) else np.zeros((len(log), 6))
+    for i, c in enumerate(("hand_fx", "hand_fy", "hand_fz", "hand_tx", "hand_ty", "hand_tz")):
+        cols[c] = hw[:, i]
+    cols["dvz"] = a["correction_z"].astype(float)
+    cols["subtask_name"] = a["subtask"].astype(str)
+    return pd.DataFrame(cols)
+
+
+def run_events(log: EpisodeLog, operator_events: list[RunEvent]) -> pd.DataFrame:
+    """The ``events.parquet`` rows: subtask transitions, the end, the operator's actions."""
+    rows: list[RunEvent] = []
+    for e in log.events:
+        if e.target in (ABORTED, INCOMPLETE):
+            rows.append(RunEvent(e.t, "abort" if e.target == ABORTED else "incomplete",
+                                 _CODES.get(e.source, -1), -1, e.reason, e.target))
+        else:
+            rows.append(RunEvent(e.t, "transition", _CODES.get(e.source, -1),
+                                 _CODES.get(e.target, -1), e.reason, f"{e.source}->{e.target}"))
+    rows.extend(operator_events)
+    rows.sort(key=lambda r: r.t)
+    return events_frame(rows)
