@@ -240,3 +240,20 @@ def test_position_dmp_reproduces_a_2d_shape() -> None:
     assert np.sqrt(np.mean(np.sum((rep - y) ** 2, axis=1))) < 0.02
     moved = rollout_position_dmp(dmp, y[0] + [5.0, -5.0], t)
     assert np.linalg.norm(moved[-1]) < 0.5
+
+
+def test_after_a_long_hold_it_cuts_straight_to_the_goal(fit: DmpFit) -> None:
+    """The paper's DMP failure: once the phase has run out, the demo path is lost."""
+    planner = fit.planner()
+    p, q = fit.demo_positions[0], fit.demo_quaternions[0]
+    planner.reset(p, q)
+    for _ in range(int(fit.execution_time / 0.02)):
+        planner.step(fit.demo_positions[0], fit.demo_quaternions[0], 0.02)  # held at the start
+    path = []
+    for _ in range(int(8.0 / 0.02)):
+        s = planner.step(p, q, 0.02)
+        p, q = s.position, s.quaternion
+        path.append(p)
+    off_path = [np.min(np.linalg.norm(fit.demo_positions - x, axis=1)) for x in path]
+    assert np.linalg.norm(p - fit.demo_positions[-1]) < 0.01  # it still heads for the goal
+    assert max(off_path) > 0.03  # but not along the demo (which bows out by 80 mm)
