@@ -1,0 +1,71 @@
+"""``posedyn fit DEMO -o MODEL``: learn the pose DS (or a DMP) from a demonstration."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import click
+
+from posedyn_cli.stages.fit import run_fit
+
+
+@click.command("fit")
+@click.argument("demo", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+              help="Model file to write (.npz, kind model-ds or model-dmp).")
+@click.option("--method", type=click.Choice(["ds", "dmp"]), default="ds",
+              help="Pose DS (diffeomorphic matching) or the DMP baseline.")
+@click.option("--dmp-variant", type=click.Choice(["joint7", "cartesian"]), default="joint7",
+              help="DMP variant: 7 independent DMPs (the paper's) or the quaternion DMP.")
+@click.option("--dmp-weights", type=click.IntRange(min=2), default=50,
+              help="DMP basis functions per dimension.")
+@click.option("--maps", "n_maps", type=click.IntRange(min=0), default=300,
+              help="DS: most iterative maps K of h1 (plus two pinning maps).")
+@click.option("--match-beta", type=float, default=0.5,
+              help="DS: matching step factor in (0, 1].")
+@click.option("--rho-fraction", type=float, default=0.9,
+              help="DS: fraction of the diffeomorphism bound rho*|v| < e^0.5/sqrt(2).")
+@click.option("--tolerance", type=float, default=1e-5,
+              help="DS: stop adding maps once every sample matches within this, m.")
+@click.option("--beta", type=float, default=-2.0,
+              help="DS: orientation gain beta < 0 of the latent DS, 1/s.")
+@click.option("--p-ratio", type=float, default=20.0,
+              help="DS: a in P = R diag(-1,-a,-a) R^T (pull onto the demo line a times faster).")
+@click.option("--force-lam", type=float, default=None,
+              help="Force smoothing-spline parameter (default: by GCV).")
+def command(
+    demo: str,
+    output: str,
+    method: str,
+    dmp_variant: str,
+    dmp_weights: int,
+    n_maps: int,
+    match_beta: float,
+    rho_fraction: float,
+    tolerance: float,
+    beta: float,
+    p_ratio: float,
+    force_lam: float | None,
+) -> None:
+    """Fit a model to the demonstration DEMO (trajectory Parquet) and write MODEL."""
+    res = run_fit(
+        demo, output, method=method, dmp_variant=dmp_variant, n_maps=n_maps,
+        match_beta=match_beta, rho_fraction=rho_fraction, tolerance=tolerance, beta=beta,
+        p_ratio=p_ratio, dmp_weights=dmp_weights, force_lam=force_lam,
+        command=" ".join(["posedyn", *sys.argv[1:]]),
+    )
+    what = "matching" if res.method == "ds" else "reproduction"
+    click.echo(f"fit {res.method}: {res.n_samples} samples in {res.fit_time * 1e3:.1f} ms"
+               + (f" (+ force smoothing {res.force_time * 1e3:.1f} ms)" if res.force_time else ""))
+    click.echo(
+        f"{what} error: position RMS {res.position_error * 1e3:.3f} mm "
+        f"(max {res.position_max * 1e3:.3f} mm), orientation RMS "
+        f"{math.degrees(res.orientation_error):.3f} deg "
+        f"(max {math.degrees(res.orientation_max):.3f} deg)"
+    )
+    if res.method == "ds":
+        click.echo(f"maps: {res.details['n_maps']} (start/end residual "
+                   f"{res.details['start_error'] * 1e3:.2g}/{res.details['end_error'] * 1e3:.2g}"
+                   " mm)")
+    click.echo(f"wrote {res.path}")

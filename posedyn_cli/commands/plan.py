@@ -1,0 +1,46 @@
+"""``posedyn plan MODEL -o PLAN``: kinematic closed-loop rollout of a fitted model."""
+
+from __future__ import annotations
+
+import click
+
+from posedyn_cli.stages.plan import run_plan
+
+
+@click.command("plan")
+@click.argument("model", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", "output", required=True, type=click.Path(dir_okay=False),
+              help="Plan Parquet to write (trajectory kind 'plan').")
+@click.option("--start", default=None, metavar="x,y,z,qw,qx,qy,qz",
+              help="Start pose in {B} (m, unit quaternion); default: the demo start.")
+@click.option("--dt", type=float, default=None,
+              help="Planning period, s; default: the demo's sample period.")
+@click.option("--perturb", multiple=True, metavar="SPEC",
+              help="stop:T0-T1 (held still) or push:T0-T1:dx,dy,dz[,rx,ry,rz] (moved by that "
+                   "offset, m and rad in {B}, over [T0,T1)); repeatable.")
+@click.option("--max-time", type=float, default=None,
+              help="Rollout time limit, s; default: 3x the demo duration + perturbations + 10 s.")
+@click.option("--max-linear-speed", type=float, default=None,
+              help="DS speed cap, m/s (default 0.1).")
+@click.option("--max-angular-speed", type=float, default=None,
+              help="DS angular speed cap, rad/s (default 0.5).")
+def command(
+    model: str,
+    output: str,
+    start: str | None,
+    dt: float | None,
+    perturb: tuple[str, ...],
+    max_time: float | None,
+    max_linear_speed: float | None,
+    max_angular_speed: float | None,
+) -> None:
+    """Roll the planner of MODEL out from a start pose and write PLAN."""
+    res = run_plan(model, output, start=start, dt=dt, perturb=perturb, max_time=max_time,
+                   max_linear_speed=max_linear_speed, max_angular_speed=max_angular_speed)
+    state = "reached the end" if res.done else "stopped at --max-time before the end"
+    click.echo(
+        f"plan: {res.n_steps} steps, {res.duration:.2f} s, {state} "
+        f"({res.final_distance * 1e3:.2f} mm from the end point); "
+        f"median step {res.median_step_time * 1e6:.1f} us"
+    )
+    click.echo(f"wrote {res.path}")

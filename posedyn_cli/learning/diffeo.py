@@ -1,0 +1,514 @@
+"""Iterative diffeomorphic matching (Perrin & Schlehuber-Caissier, Syst. Control Lett. 96, 2016).
+
+A diffeomorphism ``h`` of R^3 is built as a composition of K locally weighted translations
+
+    ψ_j(x) = x + exp(−ρ_j² ‖x − c_j‖²) v_j,        h = ψ_K ∘ … ∘ ψ_1,
+
+that carries source points ``src_i`` (here the latent line of space A) onto target points
+``tgt_i`` (the demonstration in space B). Iteration j takes the worst-matched sample i as
+centre ``c_j = z_i`` (its current image), the step ``v_j = β (tgt_i − z_i)`` and the width
+``ρ_j`` by a bounded 1-D search minimising the total squared matching error: a log-spaced
+scan of ρ followed by a golden-section search in log ρ around the best scan point (the scan
+alone avoids the local minima a plain golden search falls into).
+
+Each ψ_j is a diffeomorphism iff ``ρ_j ‖v_j‖ < e^{1/2}/√2`` (then ``det Dψ_j > 0``
+everywhere); the search is bounded by ``rho_fraction`` times that bound and the bound is
+asserted for every map, including the pinning maps. Two pinning maps are appended: one
+that makes ``h(src_0) = tgt_0`` (the start point sits at the edge of the data, where a
+small residual would become a latent offset that never decays) and a final one that makes
+``h(src_last) = tgt_last`` exactly — for the pose DS that is the origin, ``h(0) = 0``.
+
+Points are scaled to unit size (divided by ``scale``, the largest norm of the source and
+target points) before fitting; :class:`Diffeomorphism` applies the scale on the way in and
+out, so all its public methods take and return physical units (m).
+
+The hot loops are numba-compiled with ``cache=True`` (see :mod:`posedyn_cli.learning.jit`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+#: The diffeomorphism bound on ``ρ‖v‖`` (Perrin & Schlehuber-Caissier, 2016).
+RHO_V_BOUND = math.exp(0.5) / math.sqrt(2.0)
+
+
+@njit(cache=True)
+def _objective(rho: float, d2: np.ndarray, ev: np.ndarray, vn2: float) -> float:
+    # Σ‖e_i − k_i v‖² − Σ‖e_i‖² = Σ k_i (k_i ‖v‖² − 2 e_i·v)
+    r2 = rho * rho
+    acc = 0.0
+    for i in range(d2.shape[0]):
+        a = r2 * d2[i]
+        if a < 700.0:
+            k = math.exp(-a)
+            acc += k * (k * vn2 - 2.0 * ev[i])
+    return acc
+
+
+@njit(cache=True)
+def _search_rho(
+    d2: np.ndarray, ev: np.ndarray, vn2: float, rho_max: float, n_scan: int, n_golden: int
+) -> float:
+    lo = math.log(rho_max) - math.log(1e4)
+    hi = math.log(rho_max)
+    step = (hi - lo) / (n_scan - 1)
+    best = 0
+    best_f = np.inf
+    for s in range(n_scan):
+        f = _objective(math.exp(lo + s * step), d2, ev, vn2)
+        if f < best_f:
+            best_f = f
+            best = s
+    a = lo + max(best - 1, 0) * step
+    b = lo + min(best + 1, n_scan - 1) * step
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    x1 = b - g * (b - a)
+    x2 = a + g * (b - a)
+    f1 = _objective(math.exp(x1), d2, ev, vn2)
+    f2 = _objective(math.exp(x2), d2, ev, vn2)
+    for _ in range(n_golden):
+        if f1 < f2:
+            b = x2
+            x2 = x1
+            f2 = f1
+            x1 = b - g * (b - a)
+            f1 = _objective(math.exp(x1), d2, ev, vn2)
+        else:
+            a = x1
+            x1 = x2
+            f1 = f2
+            x2 = a + g * (b - a)
+            f2 = _objective(math.exp(x2), d2, ev, vn2)
+    x_best = x1 if f1 < f2 else x2
+    f_best = min(f1, f2)
+    if best_f < f_best:
+        x_best = lo + best * step
+    return min(math.exp(x_best), rho_max)
+
+
+@njit(cache=True)
+def _apply_map(z: np.ndarray, c: np.ndarray, v: np.ndarray, rho: float) -> None:
+    r2 = rho * rho
+    for i in range(z.shape[0]):
+        d0 = z[i, 0] - c[0]
+        d1 = z[i, 1] - c[1]
+        d2 = z[i, 2] - c[2]
+        a = r2 * (d0 * d0 + d1 * d1 + d2 * d2)
+        if a < 700.0:
+            k = math.exp(-a)
+            z[i, 0] += k * v[0]
+            z[i, 1] += k * v[1]
+            z[i, 2] += k * v[2]
+
+
+@njit(cache=True)
+def _fit_kernel(
+    src: np.ndarray,
+    tgt: np.ndarray,
+    n_maps: int,
+    beta: float,
+    rho_fraction: float,
+    n_scan: int,
+    n_golden: int,
+    pin: np.ndarray,
+    bound: float,
+    tol2: float,
+):
+    n = src.shape[0]
+    n_total = n_maps + pin.shape[0]
+    centers = np.zeros((n_total, 3))
+    vectors = np.zeros((n_total, 3))
+    rhos = np.zeros(n_total)
+    z = src.copy()
+    d2 = np.empty(n)
+    ev = np.empty(n)
+    e = np.empty((n, 3))
+    m = 0
+    for _ in range(n_maps):
+        worst = 0
+        worst_e = -1.0
+        for i in range(n):
+            e0 = tgt[i, 0] - z[i, 0]
+            e1 = tgt[i, 1] - z[i, 1]
+            e2 = tgt[i, 2] - z[i, 2]
+            e[i, 0] = e0
+            e[i, 1] = e1
+            e[i, 2] = e2
+            en = e0 * e0 + e1 * e1 + e2 * e2
+            if en > worst_e:
+                worst_e = en
+                worst = i
+        if worst_e <= tol2:
+            break
+        c = z[worst].copy()
+        v = beta * e[worst]
+        vn2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+        vn = math.sqrt(vn2)
+        rho_max = rho_fraction * bound / vn
+        for i in range(n):
+            q0 = z[i, 0] - c[0]
+            q1 = z[i, 1] - c[1]
+            q2 = z[i, 2] - c[2]
+            d2[i] = q0 * q0 + q1 * q1 + q2 * q2
+            ev[i] = e[i, 0] * v[0] + e[i, 1] * v[1] + e[i, 2] * v[2]
+        rho = _search_rho(d2, ev, vn2, rho_max, n_scan, n_golden)
+        _apply_map(z, c, v, rho)
+        centers[m] = c
+        vectors[m] = v
+        rhos[m] = rho
+        m += 1
+    for p in range(pin.shape[0]):
+        i = pin[p]
+        v = tgt[i] - z[i]
+        vn = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+        if vn == 0.0:
+            continue
+        c = z[i].copy()
+        rho = rho_fraction * bound / vn
+        _apply_map(z, c, v, rho)
+        z[i] = tgt[i]  # exact: k = 1 at the centre, up to one rounding
+        centers[m] = c
+        vectors[m] = v
+        rhos[m] = rho
+        m += 1
+    return centers[:m], vectors[:m], rhos[:m], z
+
+
+@njit(cache=True)
+def forward_point(
+    x: np.ndarray, centers: np.ndarray, vectors: np.ndarray, rhos: np.ndarray, out: np.ndarray
+) -> None:
+    """Apply the maps in order to one scaled point ``x`` (shape 3), writing ``out``."""
+    y0 = x[0]
+    y1 = x[1]
+    y2 = x[2]
+    for j in range(rhos.shape[0]):
+        d0 = y0 - centers[j, 0]
+        d1 = y1 - centers[j, 1]
+        d2 = y2 - centers[j, 2]
+        a = rhos[j] * rhos[j] * (d0 * d0 + d1 * d1 + d2 * d2)
+        if a < 745.0:
+            k = math.exp(-a)
+            y0 += k * vectors[j, 0]
+            y1 += k * vectors[j, 1]
+            y2 += k * vectors[j, 2]
+    out[0] = y0
+    out[1] = y1
+    out[2] = y2
+
+
+@njit(cache=True)
+def jacobian_point(
+    x: np.ndarray, centers: np.ndarray, vectors: np.ndarray, rhos: np.ndarray, jac: np.ndarray
+) -> None:
+    """Jacobian of the composition at one scaled point (chain rule), written to ``jac`` (3×3)."""
+    y = x.copy()
+    for r in range(3):
+        for s in range(3):
+            jac[r, s] = 1.0 if r == s else 0.0
+    g = np.empty(3)
+    tmp = np.empty((3, 3))
+    for j in range(rhos.shape[0]):
+        r2 = rhos[j] * rhos[j]
+        d = y - centers[j]
+        a = r2 * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+        if a >= 745.0:
+            continue
+        k = math.exp(-a)
+        for s in range(3):
+            g[s] = -2.0 * r2 * k * d[s]
+        # J_j = I + v gᵀ ; jac <- J_j @ jac
+        for r in range(3):
+            for s in range(3):
+                tmp[r, s] = jac[r, s] + vectors[j, r] * (
+                    g[0] * jac[0, s] + g[1] * jac[1, s] + g[2] * jac[2, s]
+                )
+        for r in range(3):
+            for s in range(3):
+                jac[r, s] = tmp[r, s]
+        for s in range(3):
+            y[s] += k * vectors[j, s]
+
+
+@njit(cache=True)
+def inverse_point(
+    y: np.ndarray,
+    centers: np.ndarray,
+    vectors: np.ndarray,
+    rhos: np.ndarray,
+    lam: np.ndarray,
+    out: np.ndarray,
+) -> int:
+    """Invert the composition at one scaled point, maps in reverse order.
+
+    Each map is the scalar equation ``λ = exp(−ρ²‖y − λ v − c‖²)`` on [0, 1] (then
+    ``x = y − λ v``), solved by Newton safeguarded by bisection, warm-started from ``lam[j]``
+    (updated in place). Returns the total number of Newton iterations.
+    """
+    x0 = y[0]
+    x1 = y[1]
+    x2 = y[2]
+    iters = 0
+    for j in range(rhos.shape[0] - 1, -1, -1):
+        r2 = rhos[j] * rhos[j]
+        a0 = x0 - centers[j, 0]
+        a1 = x1 - centers[j, 1]
+        a2 = x2 - centers[j, 2]
+        v0 = vectors[j, 0]
+        v1 = vectors[j, 1]
+        v2 = vectors[j, 2]
+        aa = a0 * a0 + a1 * a1 + a2 * a2
+        av = a0 * v0 + a1 * v1 + a2 * v2
+        vv = v0 * v0 + v1 * v1 + v2 * v2
+        # ‖a − λv‖ ≥ ‖a‖ − ‖v‖ for λ in [0, 1]: far from the bump the solution is λ = 0
+        gap = math.sqrt(aa) - math.sqrt(vv)
+        if gap > 0.0 and r2 * gap * gap > 745.0:
+            lam[j] = 0.0
+            continue
+        lo = 0.0
+        hi = 1.0
+        t = min(max(lam[j], 0.0), 1.0)
+        for _ in range(60):
+            iters += 1
+            g = aa - 2.0 * t * av + t * t * vv
+            k = math.exp(-r2 * g)
+            f = t - k
+            if f == 0.0:
+                break
+            if f < 0.0:
+                lo = t
+            else:
+                hi = t
+            df = 1.0 + r2 * k * (2.0 * t * vv - 2.0 * av)
+            tn = t - f / df
+            if tn <= lo or tn >= hi:
+                tn = 0.5 * (lo + hi)
+            if abs(tn - t) < 1e-15:
+                t = tn
+                break
+            t = tn
+        lam[j] = t
+        x0 -= t * v0
+        x1 -= t * v1
+        x2 -= t * v2
+    out[0] = x0
+    out[1] = x1
+    out[2] = x2
+    return iters
+
+
+@njit(cache=True)
+def _forward_many(x, centers, vectors, rhos):
+    out = np.empty_like(x)
+    for i in range(x.shape[0]):
+        forward_point(x[i], centers, vectors, rhos, out[i])
+    return out
+
+
+@njit(cache=True)
+def _inverse_many(y, centers, vectors, rhos):
+    out = np.empty_like(y)
+    lam = np.zeros(rhos.shape[0])
+    for i in range(y.shape[0]):
+        inverse_point(y[i], centers, vectors, rhos, lam, out[i])
+    return out
+
+
+@njit(cache=True)
+def _jacobian_many(x, centers, vectors, rhos):
+    out = np.empty((x.shape[0], 3, 3))
+    for i in range(x.shape[0]):
+        jacobian_point(x[i], centers, vectors, rhos, out[i])
+    return out
+
+
+@dataclass(frozen=True)
+class FitSettings:
+    """Settings of the iterative matching.
+
+    Attributes
+    ----------
+    n_maps : int
+        K, the number of iterative maps (before the pinning maps).
+    beta : float
+        Step factor in (0, 1]: each map moves the worst sample by ``beta`` times its error.
+    rho_fraction : float
+        Fraction in (0, 1) of the diffeomorphism bound allowed for ``ρ‖v‖``.
+    n_scan : int
+        Log-spaced ρ values scanned (over four decades below the bound).
+    n_golden : int
+        Golden-section iterations after the scan.
+    tolerance : float
+        Stop early once every sample is matched within this distance, m.
+    """
+
+    n_maps: int = 300
+    beta: float = 0.5
+    rho_fraction: float = 0.9
+    n_scan: int = 12
+    n_golden: int = 20
+    tolerance: float = 1e-5
+
+    def __post_init__(self) -> None:
+        if self.n_maps < 0:
+            raise ValueError(f"n_maps must be >= 0, got {self.n_maps}")
+        if not 0.0 < self.beta <= 1.0:
+            raise ValueError(f"beta must be in (0, 1], got {self.beta}")
+        if not 0.0 < self.rho_fraction < 1.0:
+            raise ValueError(f"rho_fraction must be in (0, 1), got {self.rho_fraction}")
+        if not self.tolerance >= 0.0:
+            raise ValueError(f"tolerance must be >= 0, got {self.tolerance}")
+        if self.n_scan < 3 or self.n_golden < 0:
+            raise ValueError("n_scan must be >= 3 and n_golden >= 0")
+
+
+@dataclass(frozen=True)
+class Diffeomorphism:
+    """A fitted composition of locally weighted translations, in physical units.
+
+    Attributes
+    ----------
+    centers : ndarray, shape (K, 3)
+        Map centres ``c_j`` in scaled units.
+    vectors : ndarray, shape (K, 3)
+        Translations ``v_j`` in scaled units.
+    rhos : ndarray, shape (K,)
+        Inverse widths ``ρ_j`` in 1/scaled units.
+    scale : float
+        Physical length (m) of one scaled unit.
+    stats : dict
+        Fit statistics (time, residuals in m), empty when loaded without them.
+    """
+
+    centers: np.ndarray
+    vectors: np.ndarray
+    rhos: np.ndarray
+    scale: float
+    stats: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    def __post_init__(self) -> None:
+        check_bound(self.vectors, self.rhos)
+
+    @property
+    def n_maps(self) -> int:
+        """Total number of maps (iterative plus pinning)."""
+        return int(self.rhos.shape[0])
+
+    def forward(self, x: np.ndarray) -> np.ndarray:
+        """``h(x)`` for points ``x`` of shape (3,) or (n, 3), m."""
+        x = np.asarray(x, dtype=np.float64)
+        pts = np.ascontiguousarray(x.reshape(-1, 3) / self.scale)
+        y = _forward_many(pts, self.centers, self.vectors, self.rhos) * self.scale
+        return y.reshape(x.shape)
+
+    def inverse(self, y: np.ndarray) -> np.ndarray:
+        """``h⁻¹(y)`` for points of shape (3,) or (n, 3), m (each point warm-starts the next)."""
+        y = np.asarray(y, dtype=np.float64)
+        pts = np.ascontiguousarray(y.reshape(-1, 3) / self.scale)
+        x = _inverse_many(pts, self.centers, self.vectors, self.rhos) * self.scale
+        return x.reshape(y.shape)
+
+    def jacobian(self, x: np.ndarray) -> np.ndarray:
+        """``Dh(x)`` (dimensionless), shape (3, 3) or (n, 3, 3)."""
+        x = np.asarray(x, dtype=np.float64)
+        pts = np.ascontiguousarray(x.reshape(-1, 3) / self.scale)
+        jac = _jacobian_many(pts, self.centers, self.vectors, self.rhos)
+        return jac.reshape(x.shape[:-1] + (3, 3))
+
+    def to_arrays(self, prefix: str = "h1_") -> dict[str, np.ndarray]:
+        """Arrays for a model file."""
+        return {
+            f"{prefix}centers": self.centers,
+            f"{prefix}vectors": self.vectors,
+            f"{prefix}rhos": self.rhos,
+            f"{prefix}scale": np.array(self.scale),
+        }
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], prefix: str = "h1_") -> Diffeomorphism:
+        """Rebuild from model-file arrays (checks shapes and the bound)."""
+        centers = np.ascontiguousarray(arrays[f"{prefix}centers"], dtype=np.float64)
+        vectors = np.ascontiguousarray(arrays[f"{prefix}vectors"], dtype=np.float64)
+        rhos = np.ascontiguousarray(arrays[f"{prefix}rhos"], dtype=np.float64)
+        scale = float(arrays[f"{prefix}scale"])
+        k = rhos.shape[0]
+        if centers.shape != (k, 3) or vectors.shape != (k, 3) or not scale > 0.0:
+            raise ValueError("inconsistent diffeomorphism arrays")
+        return cls(centers, vectors, rhos, scale)
+
+
+def check_bound(vectors: np.ndarray, rhos: np.ndarray) -> None:
+    """Assert ``ρ_j ‖v_j‖ < e^{1/2}/√2`` for every map (each ψ_j is then a diffeomorphism)."""
+    prod = np.asarray(rhos) * np.linalg.norm(np.asarray(vectors), axis=1)
+    assert np.all(np.isfinite(prod)) and np.all(prod < RHO_V_BOUND), (
+        f"diffeomorphism bound violated: max rho*|v| = {prod.max():.6g} >= {RHO_V_BOUND:.6g}"
+    )
+
+
+def fit_diffeomorphism(
+    src: np.ndarray,
+    tgt: np.ndarray,
+    settings: FitSettings | None = None,
+    pin: tuple[int, ...] = (0, -1),
+) -> Diffeomorphism:
+    """Fit ``h`` with ``h(src_i) ≈ tgt_i`` by the iterative method.
+
+    Parameters
+    ----------
+    src, tgt : ndarray, shape (N, 3)
+        Source and target points, m (any frame, the same for both).
+    settings : FitSettings, optional
+        K, β, the ρ bound fraction and the search effort.
+    pin : tuple of int
+        Samples matched exactly by one extra map each, in this order (default: first, then
+        last; the last map is exact).
+
+    Returns
+    -------
+    Diffeomorphism
+        With ``stats``: ``fit_time`` (s), ``rms_error``/``max_error`` (m) over the samples,
+        ``pin_errors`` (m), ``n_maps``.
+    """
+    settings = settings or FitSettings()
+    src = np.asarray(src, dtype=np.float64)
+    tgt = np.asarray(tgt, dtype=np.float64)
+    if src.shape != tgt.shape or src.ndim != 2 or src.shape[1] != 3:
+        raise ValueError("src and tgt must both have shape (N, 3)")
+    n = src.shape[0]
+    scale = float(max(np.linalg.norm(src, axis=1).max(), np.linalg.norm(tgt, axis=1).max()))
+    if not scale > 0.0:
+        raise ValueError("points are all at the origin")
+    pin_idx = np.array([p % n for p in pin], dtype=np.int64)
+    t0 = time.perf_counter()
+    centers, vectors, rhos, z = _fit_kernel(
+        np.ascontiguousarray(src / scale),
+        np.ascontiguousarray(tgt / scale),
+        settings.n_maps,
+        settings.beta,
+        settings.rho_fraction,
+        settings.n_scan,
+        settings.n_golden,
+        pin_idx,
+        RHO_V_BOUND,
+        (settings.tolerance / scale) ** 2,
+    )
+    fit_time = time.perf_counter() - t0
+    check_bound(vectors, rhos)
+    h = Diffeomorphism(centers.copy(), vectors.copy(), rhos.copy(), scale)
+    err = np.linalg.norm(h.forward(src) - tgt, axis=1)
+    stats = {
+        "fit_time": fit_time,
+        "rms_error": float(np.sqrt(np.mean(err**2))),
+        "max_error": float(err.max()),
+        "pin_errors": [float(err[i]) for i in pin_idx],
+        "n_maps": h.n_maps,
+        "scale": scale,
+    }
+    return Diffeomorphism(h.centers, h.vectors, h.rhos, scale, stats)

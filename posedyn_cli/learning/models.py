@@ -1,0 +1,101 @@
+"""Load any posedyn model file as a :class:`~posedyn_cli.learning.planner.Planner`.
+
+Dispatches on the model kind: ``model-ds`` (version 1, :mod:`posedyn_cli.learning.pose_ds`)
+and ``model-dmp`` (version 1, :mod:`posedyn_cli.learning.dmp`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from posedyn_cli.errors import ConfigError, DataError
+from posedyn_cli.io.model_file import ModelFile, load_model
+from posedyn_cli.learning import pose_ds
+from posedyn_cli.learning.planner import Planner
+
+#: Model kinds and the schema version this posedyn reads.
+MODEL_KINDS = {pose_ds.MODEL_KIND: pose_ds.MODEL_VERSION, "model-dmp": 1}
+
+
+def _load(path: str | Path) -> ModelFile:
+    return load_model(path, MODEL_KINDS)
+
+
+def planner_from_model_file(model: ModelFile, path: str | Path | None = None,
+                            **options: Any) -> Planner:
+    """Build the planner of an already loaded model file (see :func:`load_planner`)."""
+    try:
+        if model.kind == pose_ds.MODEL_KIND:
+            try:
+                ds = pose_ds.PoseDSModel.from_model_file(model)
+            except (KeyError, TypeError, ValueError) as exc:
+                raise DataError(f"model-ds file is malformed ({exc})", path) from None
+            return ds.planner(**options)
+        from posedyn_cli.learning.dmp import load_dmp_planner
+
+        return load_dmp_planner(model, **options)
+    except TypeError as exc:
+        raise ConfigError(f"planner option not accepted by a {model.kind} model: {exc}") from None
+
+
+def load_planner(path: str | Path, **options: Any) -> Planner:
+    """Load a model file and return its planner.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``model-ds``/1 or ``model-dmp``/1 file.
+    **options
+        Passed to the planner (DS: ``max_linear_speed`` m/s, ``max_angular_speed`` rad/s,
+        ``done_tolerance`` m; DMP: ``goal_tolerance`` m).
+
+    Raises
+    ------
+    DataError
+        Missing file, not a model, another kind or version, malformed content.
+    ConfigError
+        An option the planner does not take.
+    """
+    return planner_from_model_file(_load(path), path, **options)
+
+
+def load_model_meta(path: str | Path) -> dict[str, Any]:
+    """Kind, version and the facts ``plan`` needs of a model, without building a planner.
+
+    Returns
+    -------
+    dict
+        ``kind``, ``version``, ``method`` (``"ds"``/``"dmp"``), ``dt`` (demo period, s),
+        ``duration`` (s), ``n_samples``, ``start_position``/``start_quaternion`` and
+        ``end_position``/``end_quaternion`` (the demo's, in {B}), ``meta`` (the header).
+    """
+    model = _load(path)
+    a = model.arrays
+    try:
+        t = np.asarray(a["demo_t"], dtype=np.float64)
+        p = np.asarray(a["demo_positions"], dtype=np.float64)
+        q = np.asarray(a["demo_quaternions"], dtype=np.float64)
+        if model.kind == pose_ds.MODEL_KIND:
+            dt = float(model.meta["dt"])
+        else:
+            dt = float(model.meta["dmp"]["dt"])
+    except (KeyError, TypeError, ValueError):
+        raise DataError(f"{model.kind} file lacks its demo samples or dt", path) from None
+    if p.ndim != 2 or p.shape != (t.shape[0], 3) or q.shape != (t.shape[0], 4) or len(t) < 2:
+        raise DataError(f"{model.kind} file has demo arrays of inconsistent shapes", path)
+    return {
+        "kind": model.kind,
+        "version": model.version,
+        "method": "ds" if model.kind == pose_ds.MODEL_KIND else "dmp",
+        "dt": dt,
+        "duration": float(t[-1] - t[0]),
+        "n_samples": int(t.shape[0]),
+        "start_position": p[0].copy(),
+        "start_quaternion": q[0].copy(),
+        "end_position": p[-1].copy(),
+        "end_quaternion": q[-1].copy(),
+        "meta": model.meta,
+    }

@@ -1,0 +1,488 @@
+"""The time-invariant pose dynamical system of paper §2.2 (eqs. 8–12), fitted to one demo.
+
+Spaces (all relative to the demo's end pose ``(x_end, q_end)``):
+
+- B: ``x_B = x − x_end``, ``q_B = q_end⁻¹ ⊗ q`` (eq. 8).
+- A: the straight line ``x_A,i = t_i x_B,1``, ``t_i = (N−i)/(N−1)``, with orientation
+  ``q_A,i = q_B,1^{t_i}`` (eq. 9).
+- C: the same positions with identity orientation.
+
+Maps (eq. 10): ``x_B = h1(x_A)`` (iterative diffeomorphic matching, pinned at the start
+point and at the origin, :mod:`posedyn_cli.learning.diffeo`), ``q_B = g1(x_A) ⊗ q_A`` and
+``q_A = g2(x_C)``.
+
+Choice of g1 and g2 (by measurement). ``g2`` has a closed form on the latent line:
+``g2(x) = q_B,1^{t(x)}`` with ``t(x) = clip(x·x_A,1 / ‖x_A,1‖², 0, 1)`` the projected line
+parameter, so nothing is fitted. ``g1`` is a cubic spline of the rotation vector of
+``q_B,i ⊗ q_A,i⁻¹`` over the sample index ``(N−1)(1−t)``: it is exact at every sample
+(orientation matching error 0 up to rounding, see ``stats["orientation_rms_deg"]``), fits
+in well under a millisecond and is evaluated in O(1) (uniform breakpoints). Locally
+weighted rotations ``exp(k(‖x − c_j‖) u_j)`` fitted like h1 reached only ≤ 0.01° with 300
+maps on the DESIGN.md §5 prototype, cost a K-term product per step and gave the same
+rollouts; as a function of the projected parameter, g1 is constant across the line, which
+is what the orientation DS needs (the reference orientation of the nearest demo sample).
+
+Latent DS (eqs. 11–12): ``ẋ = γ1(x) P x`` with ``P = R diag(−1, −a, −a) Rᵀ``, the first
+column of R along the start direction ``x_A,1`` (off-line points are pulled onto the line
+``a`` times faster than they progress along it), and ``γ1 = v0 / ‖P x‖`` giving the constant
+latent speed ``v0 = ‖x_A,1‖ / ((N−1) Δt)`` (physical time, the demo's own mean Δt; with N
+instead of N−1 the rollout slips one sample) until within one sample spacing
+``‖x_A,1‖/(N−1)`` of the origin, then ``γ1 = 1/Δt``. Orientation: ``ω = β log(q ⊗ g2(x)⁻¹) + ω_r``
+with ``β < 0`` (1/s; here ``log`` is the rotation vector so the error decays as ``e^{βt}``)
+and γ2 = 1; the step is discretised exactly (error shrunk by ``e^{β dt}``, rebuilt on
+``g2(x_new)``), which is the feed-forward ``ω_r`` of the paper in discrete form: along the
+demo the latent orientation error stays 0.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from posedyn_cli.geometry.quaternion import (
+    angular_distance,
+    make_continuous,
+    quat_conj,
+    quat_from_rotvec,
+    quat_mul,
+    quat_power,
+    rotvec_from_quat,
+)
+from posedyn_cli.io.model_file import ModelFile, save_model
+from posedyn_cli.learning.diffeo import Diffeomorphism, FitSettings, fit_diffeomorphism
+from posedyn_cli.learning.force_profile import ForceProfile
+from posedyn_cli.learning.planner import PlannerStep
+from posedyn_cli.learning.pose_ds_step import (
+    OUT_CAPPED,
+    OUT_INDEX,
+    OUT_POS,
+    OUT_QA,
+    OUT_QUAT,
+    OUT_SIZE,
+    OUT_V,
+    OUT_W,
+    OUT_XA,
+    g1_rotvec,
+    step_kernel,
+)
+
+MODEL_KIND = "model-ds"
+MODEL_VERSION = 1
+
+#: Default linear speed cap, m/s: about twice a layup stroke (2–5 cm/s) and the demo's peak,
+#: slow enough for a tool near a mold (the raw DS asks ~2× the demo peak from displaced starts).
+DEFAULT_MAX_LINEAR_SPEED = 0.1
+#: Default angular speed cap, rad/s (~29°/s): the raw DS asked ~115°/s from ±45° starts,
+#: which whips the tool; 0.5 rad/s still recovers 45° in ~1.6 s.
+DEFAULT_MAX_ANGULAR_SPEED = 0.5
+#: The rollout is done within this distance of the end point, m (paper §3.1) ...
+DONE_TOLERANCE = 0.003
+#: ... and within this angle of the end orientation, rad (the paper checks position only;
+#: the orientation test keeps a rollout from stopping while the tool is still turning).
+DONE_ANGLE = math.radians(1.0)
+
+
+@dataclass(frozen=True)
+class PoseDSSettings:
+    """Fit settings of the pose DS.
+
+    Attributes
+    ----------
+    matching : FitSettings
+        Settings of the position diffeomorphism h1.
+    beta : float
+        Orientation gain β < 0, 1/s (error decays as ``e^{βt}``).
+    p_ratio : float
+        a ≥ 1 in ``P = R diag(−1, −a, −a) Rᵀ``.
+    force_lam : float or None
+        Smoothing parameter of the force spline (None: by GCV).
+    """
+
+    matching: FitSettings = field(default_factory=FitSettings)
+    beta: float = -2.0
+    p_ratio: float = 6.0
+    force_lam: float | None = None
+
+    def __post_init__(self) -> None:
+        if not self.beta < 0.0:
+            raise ValueError(f"beta must be negative, got {self.beta}")
+        if not self.p_ratio >= 1.0:
+            raise ValueError(f"p_ratio must be >= 1, got {self.p_ratio}")
+
+
+@dataclass
+class PoseDSModel:
+    """A fitted pose DS and what ``plan``/``reproduce`` need of the demo.
+
+    Attributes
+    ----------
+    h1 : Diffeomorphism
+        ``x_B = h1(x_A)`` (physical units).
+    x_end, q_end : ndarray
+        Demo end pose in {B} (m, unit quaternion).
+    x_a1 : ndarray, shape (3,)
+        Latent start point ``x_A,1 = x_B,1``, m.
+    rot_b1 : ndarray, shape (3,)
+        Rotation vector of ``q_B,1`` (rad); ``g2(x) = exp(t(x) · rot_b1)``.
+    g1_coef : ndarray, shape (4, N−1, 3)
+        g1 spline pieces (rotation vector, rad) over the sample index.
+    demo_t, demo_positions, demo_quaternions : ndarray
+        The demo samples ({B}, s, m).
+    dt : float
+        Mean demo sample period, s.
+    force : ForceProfile or None
+        Smoothed normal force ``F_e,z`` per demo sample (N, pressing positive).
+    settings : PoseDSSettings
+    stats : dict
+        Fit time (s), matching errors (m, deg), map count.
+    """
+
+    h1: Diffeomorphism
+    x_end: np.ndarray
+    q_end: np.ndarray
+    x_a1: np.ndarray
+    rot_b1: np.ndarray
+    g1_coef: np.ndarray
+    demo_t: np.ndarray
+    demo_positions: np.ndarray
+    demo_quaternions: np.ndarray
+    dt: float
+    force: ForceProfile | None
+    settings: PoseDSSettings
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        """N, the number of demo samples."""
+        return int(self.demo_t.shape[0])
+
+    @property
+    def duration(self) -> float:
+        """Demo duration, s."""
+        return float(self.demo_t[-1] - self.demo_t[0])
+
+    def g1(self, t: np.ndarray) -> np.ndarray:
+        """g1 at latent line parameters ``t`` (shape (n,)) as unit quaternions (n, 4)."""
+        t = np.atleast_1d(np.asarray(t, dtype=np.float64))
+        r = np.empty((t.shape[0], 3))
+        for i, ti in enumerate(t):
+            g1_rotvec(float(ti), self.g1_coef, r[i])
+        return quat_from_rotvec(r)
+
+    def line_parameter(self, x_a: np.ndarray) -> np.ndarray:
+        """Projected latent line parameter ``t(x_A)`` in [0, 1] (1 = start, 0 = end)."""
+        x_a = np.asarray(x_a, dtype=np.float64)
+        return np.clip(x_a @ self.x_a1 / float(self.x_a1 @ self.x_a1), 0.0, 1.0)
+
+    def save(self, path: str | Path, meta: dict[str, Any] | None = None) -> Path:
+        """Write the model file (kind ``model-ds``, version 1)."""
+        arrays: dict[str, np.ndarray] = {
+            **self.h1.to_arrays("h1_"),
+            "x_end": self.x_end,
+            "q_end": self.q_end,
+            "x_a1": self.x_a1,
+            "rot_b1": self.rot_b1,
+            "g1_coef": self.g1_coef,
+            "demo_t": self.demo_t,
+            "demo_positions": self.demo_positions,
+            "demo_quaternions": self.demo_quaternions,
+        }
+        if self.force is not None:
+            arrays["force_smoothed"] = self.force.values
+            arrays["force_raw"] = self.force.raw
+        settings = asdict(self.settings)
+        header = {
+            **(meta or {}),
+            "method": "ds",
+            "dt": self.dt,
+            "n_samples": self.n_samples,
+            "duration": self.duration,
+            "settings": settings,
+            "stats": self.stats,
+            "force_lam": None if self.force is None else self.force.lam,
+        }
+        return save_model(path, MODEL_KIND, MODEL_VERSION, arrays, header)
+
+    @classmethod
+    def from_model_file(cls, model: ModelFile) -> PoseDSModel:
+        """Rebuild from a loaded ``model-ds``/1 file (raises ValueError if inconsistent)."""
+        a = model.arrays
+        m = model.meta
+        needed = ("x_end", "q_end", "x_a1", "rot_b1", "g1_coef", "demo_t", "demo_positions",
+                  "demo_quaternions", "h1_centers", "h1_vectors", "h1_rhos", "h1_scale")
+        missing = [k for k in needed if k not in a]
+        if missing:
+            raise ValueError(f"model-ds file lacks array(s) {', '.join(missing)}")
+        s = dict(m.get("settings", {}))
+        matching = FitSettings(**s.pop("matching", {}))
+        settings = PoseDSSettings(matching=matching, **s)
+        force = None
+        if "force_smoothed" in a:
+            lam = m.get("force_lam")
+            force = ForceProfile(
+                values=np.asarray(a["force_smoothed"], dtype=np.float64),
+                raw=np.asarray(a.get("force_raw", a["force_smoothed"]), dtype=np.float64),
+                lam=float("nan") if lam is None else float(lam),
+            )
+        g1_coef = np.ascontiguousarray(a["g1_coef"], dtype=np.float64)
+        n = int(a["demo_t"].shape[0])
+        if g1_coef.shape != (4, n - 1, 3):
+            raise ValueError(f"g1_coef has shape {g1_coef.shape}, expected (4, {n - 1}, 3)")
+        return cls(
+            h1=Diffeomorphism.from_arrays(a, "h1_"),
+            x_end=np.asarray(a["x_end"], dtype=np.float64),
+            q_end=np.asarray(a["q_end"], dtype=np.float64),
+            x_a1=np.asarray(a["x_a1"], dtype=np.float64),
+            rot_b1=np.asarray(a["rot_b1"], dtype=np.float64),
+            g1_coef=g1_coef,
+            demo_t=np.asarray(a["demo_t"], dtype=np.float64),
+            demo_positions=np.asarray(a["demo_positions"], dtype=np.float64),
+            demo_quaternions=np.asarray(a["demo_quaternions"], dtype=np.float64),
+            dt=float(m["dt"]),
+            force=force,
+            settings=settings,
+            stats=dict(m.get("stats", {})),
+        )
+
+    def planner(self, **options: Any) -> PoseDSPlanner:
+        """A :class:`PoseDSPlanner` on this model (options as its constructor)."""
+        return PoseDSPlanner(self, **options)
+
+
+def _rotvec_continuous(q: np.ndarray) -> np.ndarray:
+    """Rotation vectors of hemisphere-continuous quaternions without the w ≥ 0 fold."""
+    n = np.linalg.norm(q[:, 1:], axis=1)
+    ang = 2.0 * np.arctan2(n, q[:, 0])
+    fac = np.where(n > 1e-12, ang / np.maximum(n, 1e-12), 2.0)
+    return q[:, 1:] * fac[:, None]
+
+
+def fit_pose_ds(
+    t: np.ndarray,
+    positions: np.ndarray,
+    quaternions: np.ndarray,
+    normal_force: np.ndarray | None = None,
+    settings: PoseDSSettings | None = None,
+) -> PoseDSModel:
+    """Fit the pose DS to one demonstration.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+        Strictly increasing sample times, s.
+    positions : ndarray, shape (N, 3)
+        Tool-tip positions in {B}, m.
+    quaternions : ndarray, shape (N, 4)
+        Tool orientations in {B}, unit ``(w, x, y, z)``.
+    normal_force : ndarray, shape (N,), optional
+        Contact normal force ``F_e,z`` (N, positive pressing); smoothed and stored.
+    settings : PoseDSSettings, optional
+
+    Returns
+    -------
+    PoseDSModel
+        ``stats`` holds ``fit_time`` (s, total), ``h1_fit_time``, ``position_rms``/
+        ``position_max`` (m) and ``orientation_rms_deg``/``orientation_max_deg`` of the
+        matching at the samples.
+
+    Raises
+    ------
+    ValueError
+        If the demo starts where it ends (the latent line would be a point).
+    """
+    settings = settings or PoseDSSettings()
+    t = np.asarray(t, dtype=np.float64)
+    x = np.asarray(positions, dtype=np.float64)
+    q = make_continuous(np.asarray(quaternions, dtype=np.float64))
+    n = t.shape[0]
+    t0 = time.perf_counter()
+    x_end = x[-1].copy()
+    q_end = q[-1].copy()
+    xb = x - x_end
+    qb = make_continuous(quat_mul(quat_conj(q_end), q))
+    if np.linalg.norm(xb[0]) <= 0.0:
+        raise ValueError("the demo starts where it ends")
+    ti = (n - 1 - np.arange(n)) / (n - 1)
+    xa = ti[:, None] * xb[0]
+    h1 = fit_diffeomorphism(xa, xb, settings.matching, pin=(0, -1))
+    qa = quat_power(qb[0], ti)
+    g1q = make_continuous(quat_mul(qb, quat_conj(qa)))
+    rv = _rotvec_continuous(g1q)
+    spline = CubicSpline(np.arange(n, dtype=np.float64), rv, axis=0, bc_type="not-a-knot")
+    g1_coef = np.ascontiguousarray(spline.c, dtype=np.float64)
+    force = None
+    if normal_force is not None:
+        force = ForceProfile.fit(t, normal_force, lam=settings.force_lam)
+    fit_time = time.perf_counter() - t0
+    model = PoseDSModel(
+        h1=h1,
+        x_end=x_end,
+        q_end=q_end,
+        x_a1=xb[0].copy(),
+        rot_b1=rotvec_from_quat(qb[0]),
+        g1_coef=g1_coef,
+        demo_t=t.copy(),
+        demo_positions=x.copy(),
+        demo_quaternions=q.copy(),
+        dt=float((t[-1] - t[0]) / (n - 1)),
+        force=force,
+        settings=settings,
+    )
+    pos_err = np.linalg.norm(h1.forward(xa) - xb, axis=1)
+    q_fit = quat_mul(model.g1(ti), quat_power(qb[0], ti))
+    ang = np.degrees(angular_distance(q_fit, qb))
+    model.stats = {
+        "fit_time": fit_time,
+        "h1_fit_time": h1.stats["fit_time"],
+        "n_maps": h1.n_maps,
+        "position_rms": float(np.sqrt(np.mean(pos_err**2))),
+        "position_max": float(pos_err.max()),
+        "start_error": float(pos_err[0]),
+        "end_error": float(pos_err[-1]),
+        "orientation_rms_deg": float(np.sqrt(np.mean(ang**2))),
+        "orientation_max_deg": float(ang.max()),
+    }
+    return model
+
+
+class PoseDSPlanner:
+    """Closed-loop online planner on a :class:`PoseDSModel` (the Planner protocol).
+
+    Parameters
+    ----------
+    model : PoseDSModel
+    max_linear_speed : float
+        Cap on the commanded tool-tip speed, m/s.
+    max_angular_speed : float
+        Cap on the commanded angular speed, rad/s.
+    done_tolerance : float
+        ``done`` once the measured position is this close to the end point, m ...
+    done_angle : float
+        ... and the measured orientation this close to the end orientation, rad.
+    """
+
+    name = "ds"
+
+    def __init__(
+        self,
+        model: PoseDSModel,
+        max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED,
+        max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED,
+        done_tolerance: float = DONE_TOLERANCE,
+        done_angle: float = DONE_ANGLE,
+    ) -> None:
+        if not (max_linear_speed > 0.0 and max_angular_speed > 0.0 and done_tolerance > 0.0
+                and done_angle > 0.0):
+            raise ValueError("speed caps and done tolerances must be positive")
+        self.done_angle = float(done_angle)
+        self.model = model
+        self.max_linear_speed = float(max_linear_speed)
+        self.max_angular_speed = float(max_angular_speed)
+        self.done_tolerance = float(done_tolerance)
+        h = model.h1
+        self._centers = np.ascontiguousarray(h.centers)
+        self._vectors = np.ascontiguousarray(h.vectors)
+        self._rhos = np.ascontiguousarray(h.rhos)
+        self._lam = np.zeros(h.n_maps)
+        self._scale = float(h.scale)
+        self._x_end = np.ascontiguousarray(model.x_end)
+        self._q_end = np.ascontiguousarray(model.q_end)
+        x1 = model.x_a1 / self._scale
+        self._x1_norm = float(np.linalg.norm(x1))
+        self._u = np.ascontiguousarray(x1 / self._x1_norm)
+        n = model.n_samples
+        self._v0 = self._x1_norm / ((n - 1) * model.dt)
+        self._rot_b1 = np.ascontiguousarray(model.rot_b1)
+        self._g1 = model.g1_coef
+        self._out = np.zeros(OUT_SIZE)
+        self.last_capped = 0
+
+    @property
+    def start_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The demo start pose (position m, quaternion) in {B}."""
+        return self.model.demo_positions[0].copy(), self.model.demo_quaternions[0].copy()
+
+    @property
+    def end_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The demo end pose (the attractor) in {B}."""
+        return self.model.x_end.copy(), self.model.q_end.copy()
+
+    @property
+    def duration(self) -> float:
+        """Demo duration, s."""
+        return self.model.duration
+
+    def reset(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """Forget the inverse-map warm starts (the DS itself has no state)."""
+        self._lam[:] = 0.0
+
+    def step(self, position: np.ndarray, quaternion: np.ndarray, dt: float) -> PlannerStep:
+        """One step from the measured pose.
+
+        Parameters
+        ----------
+        position : ndarray, shape (3,)
+            Measured tool-tip position in {B}, m.
+        quaternion : ndarray, shape (4,)
+            Measured orientation in {B}, unit ``(w, x, y, z)``.
+        dt : float
+            Planning period, s (need not equal the demo's Δt).
+
+        Returns
+        -------
+        PlannerStep
+            Desired linear (m/s) and angular (rad/s, world frame) velocity in {B}, capped;
+            the pose one period ahead; ``demo_index`` from the latent line parameter of the
+            measured pose; ``done`` within ``done_tolerance`` and ``done_angle`` of the end
+            pose.
+        """
+        if not dt > 0.0:
+            raise ValueError(f"dt must be positive, got {dt}")
+        pos = np.ascontiguousarray(position, dtype=np.float64)
+        quat = np.ascontiguousarray(quaternion, dtype=np.float64)
+        out = self._out
+        step_kernel(
+            pos, quat, float(dt), self._centers, self._vectors, self._rhos, self._lam,
+            self._scale, self._x_end, self._q_end, self._u, self._x1_norm,
+            float(self.model.settings.p_ratio), self._v0, float(self.model.dt), self._rot_b1,
+            self._g1, float(self.model.settings.beta), self.max_linear_speed,
+            self.max_angular_speed, out,
+        )
+        self.last_capped = int(out[OUT_CAPPED])
+        d = pos - self._x_end
+        done = False
+        if math.sqrt(float(d @ d)) < self.done_tolerance:
+            c = min(abs(float(quat @ self._q_end)) / math.sqrt(float(quat @ quat)), 1.0)
+            done = 2.0 * math.acos(c) < self.done_angle
+        return PlannerStep(
+            linear_velocity=out[OUT_V].copy(),
+            angular_velocity=out[OUT_W].copy(),
+            position=out[OUT_POS].copy(),
+            quaternion=out[OUT_QUAT].copy(),
+            demo_index=float(out[OUT_INDEX]),
+            done=done,
+        )
+
+    @property
+    def latent(self) -> dict[str, float]:
+        """Latent state of the last measured pose: ``x_A`` (m) and ``q_A`` (columns for plans)."""
+        o = self._out
+        xa = o[OUT_XA]
+        qa = o[OUT_QA]
+        return {
+            "latent_x": float(xa[0]), "latent_y": float(xa[1]), "latent_z": float(xa[2]),
+            "latent_qw": float(qa[0]), "latent_qx": float(qa[1]), "latent_qy": float(qa[2]),
+            "latent_qz": float(qa[3]),
+        }
+
+    def desired_force(self, demo_index: float) -> float:
+        """Smoothed demo normal force (N) at the sample nearest ``demo_index`` (0 if none)."""
+        if self.model.force is None:
+            return 0.0
+        return self.model.force.at_index(demo_index)

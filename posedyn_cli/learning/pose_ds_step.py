@@ -1,0 +1,219 @@
+"""The numba kernel of one online pose-DS step (paper eqs. 8–12), and its quaternion helpers.
+
+Everything here works on plain arrays so that one step is a single compiled call; the
+model and planner classes in :mod:`posedyn_cli.learning.pose_ds` own the arrays.
+
+Conventions: quaternions scalar-first ``(w, x, y, z)``; angular velocities in the world
+frame ({B} for the physical pose, the latent frame for space A): ``q̇ = ½ ω ⊗ q``. Latent
+positions are in the scaled units of ``h1`` (physical length / ``scale``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from posedyn_cli.learning.diffeo import forward_point, inverse_point
+
+#: Layout of the kernel's output vector.
+OUT_V = slice(0, 3)
+OUT_W = slice(3, 6)
+OUT_POS = slice(6, 9)
+OUT_QUAT = slice(9, 13)
+OUT_INDEX = 13
+OUT_XA = slice(14, 17)
+OUT_QA = slice(17, 21)
+OUT_CAPPED = 21
+OUT_SIZE = 22
+
+
+@njit(cache=True)
+def qmul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """Hamilton product ``a ⊗ b`` into ``out``."""
+    w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
+    x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
+    y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
+    z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+    out[0] = w
+    out[1] = x
+    out[2] = y
+    out[3] = z
+
+
+@njit(cache=True)
+def qconj(a: np.ndarray, out: np.ndarray) -> None:
+    """Conjugate (inverse of a unit quaternion) into ``out``."""
+    out[0] = a[0]
+    out[1] = -a[1]
+    out[2] = -a[2]
+    out[3] = -a[3]
+
+
+@njit(cache=True)
+def q_from_rotvec(r0: float, r1: float, r2: float, out: np.ndarray) -> None:
+    """Unit quaternion of the rotation vector ``(r0, r1, r2)`` (rad) into ``out``."""
+    th = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    h = 0.5 * th
+    f = math.sin(h) / th if th > 1e-12 else 0.5 - th * th / 48.0
+    out[0] = math.cos(h)
+    out[1] = r0 * f
+    out[2] = r1 * f
+    out[3] = r2 * f
+
+
+@njit(cache=True)
+def rotvec_of(q: np.ndarray, out: np.ndarray) -> None:
+    """Rotation vector (rad) of the shortest rotation equal to ``q`` into ``out`` (3)."""
+    s = 1.0 if q[0] >= 0.0 else -1.0
+    w = s * q[0]
+    n = math.sqrt(q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    f = 2.0 * math.atan2(n, w) / n if n > 1e-12 else 2.0 / max(w, 1e-12)
+    out[0] = s * q[1] * f
+    out[1] = s * q[2] * f
+    out[2] = s * q[3] * f
+
+
+@njit(cache=True)
+def g1_rotvec(t: float, coef: np.ndarray, out: np.ndarray) -> None:
+    """Evaluate the g1 spline (rotation vector, rad) at latent line parameter ``t`` in [0, 1].
+
+    ``coef`` has shape (4, N−1, 3): cubic pieces over the sample index ``(N−1)(1−t)``,
+    highest power first (SciPy ``PPoly`` layout, unit breakpoint spacing).
+    """
+    m = coef.shape[1]
+    u = (1.0 - t) * m
+    i = int(u)
+    if i > m - 1:
+        i = m - 1
+    if i < 0:
+        i = 0
+    du = u - i
+    for k in range(3):
+        out[k] = ((coef[0, i, k] * du + coef[1, i, k]) * du + coef[2, i, k]) * du + coef[3, i, k]
+
+
+@njit(cache=True)
+def step_kernel(
+    pos: np.ndarray,
+    quat: np.ndarray,
+    dt: float,
+    centers: np.ndarray,
+    vectors: np.ndarray,
+    rhos: np.ndarray,
+    lam: np.ndarray,
+    scale: float,
+    x_end: np.ndarray,
+    q_end: np.ndarray,
+    u_dir: np.ndarray,
+    x1_norm: float,
+    p_ratio: float,
+    v0: float,
+    demo_dt: float,
+    rot_b1: np.ndarray,
+    g1_coef: np.ndarray,
+    beta: float,
+    v_max: float,
+    w_max: float,
+    out: np.ndarray,
+) -> None:
+    """One closed-loop DS step from the measured pose (see ``PoseDSPlanner.step``).
+
+    ``lam`` holds the warm starts of the inverse map and is updated in place; the result is
+    written to ``out`` (layout ``OUT_*``).
+    """
+    qa = np.empty(4)
+    qb = np.empty(4)
+    tmp = np.empty(4)
+    tmp2 = np.empty(4)
+    g = np.empty(4)
+    r = np.empty(3)
+    xb = np.empty(3)
+    xa = np.empty(3)
+    # physical pose -> space B (eq. 8), scaled
+    for k in range(3):
+        xb[k] = (pos[k] - x_end[k]) / scale
+    qconj(q_end, tmp)
+    qmul(tmp, quat, qb)
+    # B -> A: x_A = h1^-1(x_B), q_A = g1(x_A)^-1 ⊗ q_B
+    inverse_point(xb, centers, vectors, rhos, lam, xa)
+    s = xa[0] * u_dir[0] + xa[1] * u_dir[1] + xa[2] * u_dir[2]
+    t = min(max(s / x1_norm, 0.0), 1.0)
+    g1_rotvec(t, g1_coef, r)
+    q_from_rotvec(-r[0], -r[1], -r[2], g)
+    qmul(g, qb, qa)
+    # latent position DS: x' = gamma1(x) P x, P = R diag(-1, -a, -a) R^T with R e1 = u
+    w0 = xa[0] - s * u_dir[0]
+    w1 = xa[1] - s * u_dir[1]
+    w2 = xa[2] - s * u_dir[2]
+    ww = w0 * w0 + w1 * w1 + w2 * w2
+    nx = math.sqrt(s * s + ww)
+    if nx >= x1_norm / (g1_coef.shape[1]):
+        # gamma1 = v0 / |x|: speed v0 on the line, off-line points return a times faster
+        ratio = max(1.0 - v0 / nx * dt, 0.0)  # Euler along u: exact constant speed on the line
+    else:
+        ratio = math.exp(-dt / demo_dt)
+    wr = ratio**p_ratio  # off-line part follows the exact path w ∝ s^a of the linear DS
+    s_new = s * ratio
+    xa_new = np.empty(3)
+    xa_new[0] = s_new * u_dir[0] + w0 * wr
+    xa_new[1] = s_new * u_dir[1] + w1 * wr
+    xa_new[2] = s_new * u_dir[2] + w2 * wr
+    t_new = min(max(s_new / x1_norm, 0.0), 1.0)
+    # latent orientation DS: error e = q ⊗ g2(x)^-1 decays as exp(beta dt); the feed-forward
+    # is exact because the new orientation is built on g2(x_new) (g2(x) = q_B1^t(x)).
+    q_from_rotvec(rot_b1[0] * t, rot_b1[1] * t, rot_b1[2] * t, g)
+    qconj(g, tmp)
+    qmul(qa, tmp, tmp2)
+    rotvec_of(tmp2, r)
+    f = math.exp(beta * dt)
+    q_from_rotvec(r[0] * f, r[1] * f, r[2] * f, tmp)
+    q_from_rotvec(rot_b1[0] * t_new, rot_b1[1] * t_new, rot_b1[2] * t_new, g)
+    qa_new = np.empty(4)
+    qmul(tmp, g, qa_new)
+    # A -> B -> physical
+    xb_new = np.empty(3)
+    forward_point(xa_new, centers, vectors, rhos, xb_new)
+    g1_rotvec(t_new, g1_coef, r)
+    q_from_rotvec(r[0], r[1], r[2], g)
+    qmul(g, qa_new, tmp)
+    q_next = np.empty(4)
+    qmul(q_end, tmp, q_next)
+    dot = q_next[0] * quat[0] + q_next[1] * quat[1] + q_next[2] * quat[2] + q_next[3] * quat[3]
+    if dot < 0.0:
+        for k in range(4):
+            q_next[k] = -q_next[k]
+    capped = 0.0
+    vn2 = 0.0
+    for k in range(3):
+        out[6 + k] = x_end[k] + scale * xb_new[k]
+        out[k] = (out[6 + k] - pos[k]) / dt
+        vn2 += out[k] * out[k]
+    vn = math.sqrt(vn2)
+    if vn > v_max:
+        capped = 1.0
+        for k in range(3):
+            out[k] *= v_max / vn
+            out[6 + k] = pos[k] + out[k] * dt
+    qconj(quat, tmp)
+    qmul(q_next, tmp, tmp2)
+    rotvec_of(tmp2, r)
+    wn = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2]) / dt
+    if wn > w_max:
+        capped += 2.0
+        c = w_max / wn
+        q_from_rotvec(r[0] * c, r[1] * c, r[2] * c, tmp)
+        qmul(tmp, quat, q_next)
+        for k in range(3):
+            r[k] *= c
+    for k in range(3):
+        out[3 + k] = r[k] / dt
+    for k in range(4):
+        out[9 + k] = q_next[k]
+    out[OUT_INDEX] = (1.0 - t) * g1_coef.shape[1]
+    for k in range(3):
+        out[14 + k] = xa[k] * scale
+    for k in range(4):
+        out[17 + k] = qa[k]
+    out[OUT_CAPPED] = capped

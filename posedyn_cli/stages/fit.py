@@ -1,0 +1,220 @@
+"""``posedyn fit``: learn a pose DS (or the DMP baseline) from one demonstration.
+
+The demo is a trajectory Parquet (DESIGN.md §4): tool-tip poses in {B}, optionally the
+contact wrench ``F_e`` in {E} (``fz`` = normal force, positive pressing), whose normal
+force the model stores smoothed for the desired-force lookup of eq. 13.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from posedyn_cli import __version__
+from posedyn_cli.errors import ConfigError, DataError
+from posedyn_cli.io.trajectory import Trajectory, read_trajectory
+from posedyn_cli.learning.diffeo import FitSettings
+from posedyn_cli.learning.pose_ds import PoseDSSettings, fit_pose_ds
+
+#: Fewest demo samples ``fit`` accepts.
+MIN_SAMPLES = 10
+#: A demo must travel at least this far, m ...
+MIN_TRAVEL = 1e-3
+#: ... and (for the DS) end at least this far from where it starts, m.
+MIN_START_END = 1e-3
+METHODS = ("ds", "dmp")
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Summary of a fit, for the command's report.
+
+    Attributes
+    ----------
+    path : Path
+        The model file written.
+    method : str
+        ``"ds"`` or ``"dmp"``.
+    fit_time : float
+        Time of the fit proper, s (DS: maps h1/g1; the force smoothing is ``force_time``).
+    force_time : float
+        Time of the force smoothing, s (0 without wrench columns).
+    position_error : float
+        RMS matching (DS) or reproduction (DMP) position error, m.
+    position_max : float
+        Its maximum, m.
+    orientation_error : float
+        RMS orientation error, rad.
+    orientation_max : float
+        Its maximum, rad.
+    n_samples : int
+        Demo samples.
+    details : dict
+        Method-specific statistics.
+    """
+
+    path: Path
+    method: str
+    fit_time: float
+    force_time: float
+    position_error: float
+    position_max: float
+    orientation_error: float
+    orientation_max: float
+    n_samples: int
+    details: dict[str, Any]
+
+
+def check_demo(demo: Trajectory, path: Path, method: str) -> None:
+    """Reject demos the method cannot learn (raises DataError naming the file)."""
+    p = demo.positions
+    travel = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+    if travel < MIN_TRAVEL:
+        raise DataError(
+            f"demo does not move: the tool travels {travel * 1e3:.3g} mm over {len(demo)} "
+            f"samples, expected at least {MIN_TRAVEL * 1e3:g} mm",
+            path,
+        )
+    gap = float(np.linalg.norm(p[-1] - p[0]))
+    if method == "ds" and gap < MIN_START_END:
+        raise DataError(
+            f"demo ends where it starts ({gap * 1e3:.3g} mm apart): the pose DS needs the end "
+            f"point at least {MIN_START_END * 1e3:g} mm from the start",
+            path,
+        )
+
+
+def normal_force(demo: Trajectory, path: Path) -> np.ndarray | None:
+    """The demo's normal contact force ``F_e,z`` (N), or None without wrench columns."""
+    if not demo.has_wrench:
+        return None
+    frame = demo.wrench_frame
+    if frame not in (None, "E"):
+        raise DataError(
+            f"columns fx..tz are in frame {frame!r}, expected the contact wrench in {{E}} "
+            "(frame 'E')",
+            path,
+        )
+    return demo.wrench[:, 2].copy()
+
+
+def run_fit(
+    demo_path: str | Path,
+    out_path: str | Path,
+    method: str = "ds",
+    dmp_variant: str = "joint7",
+    n_maps: int = 300,
+    match_beta: float = 0.5,
+    rho_fraction: float = 0.9,
+    tolerance: float = 1e-5,
+    beta: float = -2.0,
+    p_ratio: float = 20.0,
+    dmp_weights: int = 50,
+    force_lam: float | None = None,
+    command: str | None = None,
+) -> FitResult:
+    """Fit a model to a demo and write the model file atomically.
+
+    Parameters
+    ----------
+    demo_path, out_path : path-like
+        Demo trajectory Parquet; model file to write (``.npz``).
+    method : {"ds", "dmp"}
+    dmp_variant : {"joint7", "cartesian"}
+        DMP variant (``method="dmp"``).
+    n_maps, match_beta, rho_fraction, tolerance
+        Diffeomorphic matching: K, step β in (0, 1], ρ bound fraction, early-stop distance (m).
+    beta : float
+        Orientation gain of the latent DS, 1/s, negative.
+    p_ratio : float
+        a in ``P = R diag(−1, −a, −a) Rᵀ``.
+    dmp_weights : int
+        DMP basis functions per dimension.
+    force_lam : float, optional
+        Force smoothing parameter (None: GCV).
+    command : str, optional
+        The command line, stored in the model's metadata.
+
+    Raises
+    ------
+    DataError
+        Unreadable demo, under 10 samples, non-finite values, a demo that does not move.
+    ConfigError
+        Bad settings.
+    """
+    if method not in METHODS:
+        raise ConfigError(f"option --method: {method!r}, expected one of {', '.join(METHODS)}")
+    demo_path = Path(demo_path)
+    demo = read_trajectory(demo_path, kinds=None, min_rows=MIN_SAMPLES)
+    check_demo(demo, demo_path, method)
+    meta = {"command": command or "fit", "demo": str(demo_path), "posedyn": __version__,
+            "demo_meta": demo.meta}
+    if method == "dmp":
+        return _fit_dmp(demo, demo_path, Path(out_path), dmp_variant, dmp_weights, meta)
+    try:
+        settings = PoseDSSettings(
+            matching=FitSettings(n_maps=n_maps, beta=match_beta, rho_fraction=rho_fraction,
+                                 tolerance=tolerance),
+            beta=beta,
+            p_ratio=p_ratio,
+            force_lam=force_lam,
+        )
+    except ValueError as exc:
+        raise ConfigError(f"fit settings: {exc}") from None
+    force = normal_force(demo, demo_path)
+    model = fit_pose_ds(demo.t, demo.positions, demo.quaternions, None, settings)
+    force_time = 0.0
+    if force is not None:
+        from posedyn_cli.learning.force_profile import ForceProfile
+
+        tic = time.perf_counter()
+        model.force = ForceProfile.fit(demo.t, force, lam=force_lam)
+        force_time = time.perf_counter() - tic
+    model.stats["force_fit_time"] = force_time
+    path = model.save(out_path, meta)
+    s = model.stats
+    return FitResult(
+        path=Path(path),
+        method="ds",
+        fit_time=float(s["fit_time"]),
+        force_time=force_time,
+        position_error=float(s["position_rms"]),
+        position_max=float(s["position_max"]),
+        orientation_error=math.radians(float(s["orientation_rms_deg"])),
+        orientation_max=math.radians(float(s["orientation_max_deg"])),
+        n_samples=len(demo),
+        details=dict(s),
+    )
+
+
+def _fit_dmp(
+    demo: Trajectory,
+    demo_path: Path,
+    out_path: Path,
+    variant: str,
+    n_weights: int,
+    meta: dict[str, Any],
+) -> FitResult:
+    from posedyn_cli.learning.dmp import fit_dmp
+
+    fit = fit_dmp(demo, variant=variant, n_weights=n_weights)
+    path = fit.save(out_path, {**meta, "method": "dmp"})
+    s = dict(fit.stats)
+    # the DMP's errors are those of its rollout at the demo times (see learning/dmp.py)
+    return FitResult(
+        path=Path(path),
+        method="dmp",
+        fit_time=float(s.get("fit_time_s", float("nan"))),
+        force_time=0.0,
+        position_error=float(s.get("rmse_position_mm", float("nan"))) * 1e-3,
+        position_max=float(s.get("max_position_mm", float("nan"))) * 1e-3,
+        orientation_error=math.radians(float(s.get("rmse_orientation_deg", float("nan")))),
+        orientation_max=math.radians(float(s.get("max_orientation_deg", float("nan")))),
+        n_samples=len(demo),
+        details=s,
+    )
