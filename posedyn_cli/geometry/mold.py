@@ -564,7 +564,7 @@ def _load_stl(raw: bytes, path: Path) -> tuple[NDArray[np.float64], NDArray[np.i
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise DataError(f"not an STL mesh ({first})", path) from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise DataError("STL file holds no triangles", path)
+        raise DataError("holds no triangles: not an STL mesh, or an empty one", path)
     return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.intp)
 
 

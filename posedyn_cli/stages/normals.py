@@ -71,7 +71,7 @@ class NormalsSettings:
 
     max_distance: float = 0.01
     min_speed: float = 0.002
-    smoothing: float = 0.2
+    smoothing: float = 0.15
 
     def __post_init__(self) -> None:
         for name in ("max_distance", "min_speed", "smoothing"):
@@ -208,7 +208,8 @@ def local_velocity(
 
     The fit at sample ``i`` uses the samples with ``|t_j − t_i| ≤ window / 2`` (at least the
     neighbours, and at least three samples), so it is a Savitzky–Golay derivative that
-    also works for uneven sampling; at the ends the window is one-sided.
+    also works for uneven sampling; near the ends the window keeps its length and slides
+    inwards, and the derivative is that of the fit at ``t_i``.
 
     Parameters
     ----------
@@ -232,8 +233,11 @@ def local_velocity(
         return np.tile(v, (n, 1))
     idx = np.arange(n)
     half = 0.5 * window
-    lo = np.minimum(np.searchsorted(t, t - half, side="left"), np.maximum(idx - 1, 0))
-    hi = np.maximum(np.searchsorted(t, t + half, side="right"), np.minimum(idx + 2, n))
+    # near the ends the window slides inwards instead of shrinking (like savgol's "interp")
+    start = np.clip(t - half, t[0], max(t[-1] - window, t[0]))
+    stop = np.clip(t + half, min(t[0] + window, t[-1]), t[-1])
+    lo = np.minimum(np.searchsorted(t, start, side="left"), np.maximum(idx - 1, 0))
+    hi = np.maximum(np.searchsorted(t, stop, side="right"), np.minimum(idx + 2, n))
     short = hi - lo < 3
     hi = np.where(short, np.minimum(lo + 3, n), hi)
     lo = np.where(short, hi - 3, lo)
