@@ -180,3 +180,10 @@ def test_usage_errors(runs: dict[str, list[Path]], tmp_path: Path) -> None:
                  "--spread-factor", "0")
     assert res.exit_code == 2
     assert not (tmp_path / "c.md").exists()
+
+
+def test_run_given_twice_refused(runs: dict[str, list[Path]], tmp_path: Path) -> None:
+    out = tmp_path / "c.md"
+    res = invoke("compare", str(runs["ds"][0]), str(runs["ds"][0]) + "/", "-o", str(out))
+    assert res.exit_code == 1 and "given twice" in res.output
+    assert not out.exists()

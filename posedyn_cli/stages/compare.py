@@ -228,7 +228,7 @@ def aggregate(runs: Sequence[RunDir]) -> list[Row]:
     for row in rows.values():
         for m in METRICS:
             row.stats[m.key] = _stat([_metric_value(r, m) for r in row.runs])
-        row.stats[ABORTED_KEY] = Stat(len(row.aborted) / row.n_runs, math.nan, row.n_runs)
+        row.stats[ABORTED_KEY] = _stat([0.0] * len(row.runs) + [1.0] * len(row.aborted))
     return sorted(rows.values(), key=lambda r: (_order(r.planner, _PLANNER_ORDER),
                                                 _order(r.scenario, _SCENARIO_ORDER)))
 
@@ -350,7 +350,11 @@ def result_frame(rows: Sequence[Row]) -> pd.DataFrame:
 
 
 def golden_rows(rows: Sequence[Row], spread_factor: float) -> list[GoldenRow]:
-    """Expectations from measured rows: tolerance = max(k·std, floor, 2 % of |mean|)."""
+    """Expectations from measured rows: tolerance = max(k·std, floor, 2 % of |mean|).
+
+    The aborted share gets ``k`` times the spread of the runs' 0/1 abort indicators: zero
+    when no run (or every run) aborted, so that any change in that fails the check.
+    """
     out = []
     for r in rows:
         metrics: dict[str, Expectation] = {}
@@ -361,7 +365,9 @@ def golden_rows(rows: Sequence[Row], spread_factor: float) -> list[GoldenRow]:
             spread = spread_factor * s.std if math.isfinite(s.std) else 0.0
             metrics[m.key] = Expectation(s.mean, max(spread, m.floor,
                                                      RELATIVE_FLOOR * abs(s.mean)))
-        metrics[ABORTED_KEY] = Expectation(r.stats[ABORTED_KEY].mean, 0.0)
+        a = r.stats[ABORTED_KEY]
+        metrics[ABORTED_KEY] = Expectation(
+            a.mean, spread_factor * a.std if math.isfinite(a.std) else 0.0)
         out.append(GoldenRow(r.planner, r.scenario, metrics, runs=r.n_runs))
     return out
 
@@ -423,6 +429,13 @@ def compare_runs(
         raise DataError("no run directories given")
     if not spread_factor > 0:
         raise ValueError("spread_factor must be > 0")
+    seen: dict[Path, str | Path] = {}
+    for p in run_dirs:
+        key = Path(p).resolve()
+        if key in seen:
+            raise DataError(f"run directory given twice ({seen[key]} and {p}): each run must "
+                            "count once")
+        seen[key] = p
     runs = [read_run_dir(p, load_tables=False) for p in run_dirs]
     check_pipelines(runs)
     gfile = read_golden(golden, GOLDEN_KEYS) if golden is not None else None

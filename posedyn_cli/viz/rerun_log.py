@@ -103,14 +103,20 @@ def load_mold_mesh(stl: str | Path, position: ArrayLike) -> MoldMesh:
 
 
 def default_blueprint() -> rrb.Blueprint:
-    """The stored layout: 3-D scene left; force plot, error plot and event log right."""
+    """The stored layout: 3-D scene left; force plot, error plot and event log right.
+
+    The event log shares its panel (as a tab) with the run facts of ``properties``.
+    """
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial3DView(origin="world", name="cell"),
             rrb.Vertical(
                 rrb.TimeSeriesView(origin="plots/force", name="normal force (N)"),
                 rrb.TimeSeriesView(origin="plots/error", name="pose error (mm, deg)"),
-                rrb.TextLogView(origin="events", name="events"),
+                rrb.Tabs(
+                    rrb.TextLogView(origin="events", name="events"),
+                    rrb.TextDocumentView(origin="run/info", name="run"),
+                ),
             ),
             column_shares=[3, 2],
         ),
