@@ -6,13 +6,22 @@ to the joint speed limit), and advances the physics by one control period. Insid
 period the joint target is ramped linearly and tracked by a PD servo with velocity
 feed-forward, gravity compensated, torque-limited (like a position-controlled UR's servoj).
 
+The tool's rounded tip sits on a compliant pad (a spring-damper slide joint along the
+tool axis below S_out, like the rubber of a layup tool): the reported tool tip {E} is the
+rigid tool's nominal tip, the pad deflects under the contact force. A stiff tip on a
+stiff position servo would make the paper's admittance gains (m = 1 kg at 50 Hz) unstable
+in contact (the loop needs ``k dt² / m`` well below 4).
+
 Readings follow the wrench sign convention of :mod:`posedyn_cli.control.robot`: S_in and
-S_out report the external wrench on the parts below them, in their own frame about their
-origin, with the weight of those parts removed, plus seeded Gaussian noise. MuJoCo's
-``force``/``torque`` sensors give the wrench the parent exerts on the child body; in
-static balance that is ``−(external + gravity)``, so the cell reports
-``−reading − gravity-wrench`` (computed from the model's masses: a real cell would use an
-identified payload).
+S_out report the external wrench on the parts below them (S_in: the hand's ``xfrc_applied``
+on the handle plus the mold's contact forces on the tip; S_out: the contact forces), in
+their own frame about their origin, i.e. an ideally gravity-compensated sensor, plus seeded
+Gaussian noise. They are computed from the contact forces and the applied wrench, not from
+MuJoCo's ``force``/``torque`` sensors: with the implicit servo damping those read the
+explicit joint accelerations, which swing by hundreds of rad/s² and made an admittance
+loop unstable. Left out, therefore: the inertial forces of the 0.7 kg tool stack (below
+0.5 N at demonstration accelerations). The MuJoCo sensors stay in the model
+(``s_in_force`` …) for inspection.
 
 A run that leaves the valid range — non-finite state, a tip contact force above
 ``max_contact_force``, a joint at its limit, an unreachable pose, a MuJoCo instability
@@ -110,8 +119,9 @@ class Cell:
         self._kp = np.asarray(config.kp)
         self._kv = np.asarray(config.kv)
         self._lead = self._kv / self._kp  # s: velocity feed-forward through the set-point
-        self._q_lo = m.jnt_range[:, 0] + 1e-3
-        self._q_hi = m.jnt_range[:, 1] - 1e-3
+        self._q_lo = m.jnt_range[:6, 0] + 1e-3
+        self._q_hi = m.jnt_range[:6, 1] - 1e-3
+        self._pad_lo = float(m.jnt_range[6, 0])
         self._n = config.substeps
         self._hand: HandModel | None = None
         self._hand_wrench = np.zeros(6)
@@ -120,7 +130,7 @@ class Cell:
         self.set_noise(config.noise_force, config.noise_torque, seed)
         self._q_ref = SEED_JOINTS.copy()
         self._state: RobotState | None = None
-        self.data.qpos[:] = SEED_JOINTS
+        self.data.qpos[:6] = SEED_JOINTS
         mujoco.mj_forward(m, self.data)
 
     # ------------------------------------------------------------------ Robot interface
@@ -169,7 +179,7 @@ class Cell:
             )
         d = self.data
         mujoco.mj_resetData(self.model, d)
-        d.qpos[:] = res.q
+        d.qpos[:6] = res.q
         d.ctrl[:] = res.q
         d.time = time
         self._q_ref = res.q.copy()
@@ -202,7 +212,7 @@ class Cell:
 
     def joint_positions(self) -> np.ndarray:
         """Measured joint angles, rad, shoulder pan to wrist 3."""
-        return self.data.qpos.copy()
+        return self.data.qpos[:6].copy()
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -225,23 +235,14 @@ class Cell:
 
     def contact_force(self) -> np.ndarray:
         """Noise-free total force of the mold on the tool tip in {B}, N."""
-        d = self.data
-        total = np.zeros(3)
-        f6 = np.zeros(6)
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if {c.geom1, c.geom2} != {self._tip_geom, self._mold_geom}:
-                continue
-            mujoco.mj_contactForce(self.model, d, i, f6)
-            frame = c.frame.reshape(3, 3)  # rows: contact normal and tangents, {B}
-            f = frame.T @ f6[:3]  # force on geom2 by geom1... sign fixed below
-            total += f if c.geom2 == self._tip_geom else -f
-        return total
+        return self._contacts()[0].sum(axis=0)
 
     def true_wrenches(self) -> tuple[np.ndarray, np.ndarray]:
-        """Noise-free gravity-compensated S_in and S_out readings (sensor frames)."""
-        return self._compensated(self._s_in, self._handle, self._adr_in), \
-            self._compensated(self._s_out, self._toolbody, self._adr_out)
+        """Noise-free S_in and S_out readings (sensor frames, see the module docstring)."""
+        forces, points = self._contacts()
+        w_in = self._external(self._s_in, forces, points, with_hand=True)
+        w_out = self._external(self._s_out, forces, points, with_hand=False)
+        return w_in, w_out
 
     # ------------------------------------------------------------------ internals
     def _solve_ik(self, position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
@@ -289,14 +290,41 @@ class Cell:
         self._hand_wrench[:] = w
         d.xfrc_applied[self._handle] = w
 
-    def _compensated(self, site: int, body: int, adr: tuple[int, int]) -> np.ndarray:
-        m, d = self.model, self.data
+    def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
+        """Forces of the mold on the tip (k, 3) and their points (k, 3), {B}."""
+        d = self.data
+        forces, points = [], []
+        f6 = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            if c.geom1 == self._tip_geom:
+                sign = -1.0
+            elif c.geom2 == self._tip_geom:
+                sign = 1.0
+            else:
+                continue
+            mujoco.mj_contactForce(self.model, d, i, f6)
+            # contact frame rows: normal (from geom1 to geom2) and tangents, in {B}; the
+            # force is the one geom1 exerts on geom2
+            forces.append(sign * (c.frame.reshape(3, 3).T @ f6[:3]))
+            points.append(c.pos.copy())
+        if not forces:
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        return np.array(forces), np.array(points)
+
+    def _external(self, site: int, forces: np.ndarray, points: np.ndarray,
+                  with_hand: bool) -> np.ndarray:
+        """External wrench on the parts below ``site``, in the site frame about its origin."""
+        d = self.data
         r = d.site_xmat[site].reshape(3, 3)
-        g = m.opt.gravity * m.body_subtreemass[body]  # weight of the parts below, {B}
-        lever = d.subtree_com[body] - d.site_xpos[site]
-        f = -d.sensordata[adr[0]:adr[0] + 3] - r.T @ g
-        tau = -d.sensordata[adr[1]:adr[1] + 3] - r.T @ np.cross(lever, g)
-        return np.concatenate([f, tau])
+        origin = d.site_xpos[site]
+        f = forces.sum(axis=0)
+        tau = np.cross(points - origin, forces).sum(axis=0)
+        if with_hand:
+            hf, ht = self._hand_wrench[:3], self._hand_wrench[3:]
+            f = f + hf
+            tau = tau + ht + np.cross(d.xipos[self._handle] - origin, hf)
+        return np.concatenate([r.T @ f, r.T @ tau])
 
     def _measure(self) -> RobotState:
         d = self.data
@@ -320,11 +348,17 @@ class Cell:
                   mujoco.mjtWarning.mjWARN_BADQVEL):
             if d.warning[w].number > 0:
                 raise SimulationError(f"t={t:.3f} s: the simulation became unstable ({w.name})")
-        if np.any(d.qpos < self._q_lo) or np.any(d.qpos > self._q_hi):
-            j = int(np.argmax((d.qpos < self._q_lo) | (d.qpos > self._q_hi)))
+        q = d.qpos[:6]
+        if np.any(q < self._q_lo) or np.any(q > self._q_hi):
+            j = int(np.argmax((q < self._q_lo) | (q > self._q_hi)))
             raise SimulationError(
                 f"t={t:.3f} s: joint {JOINT_NAMES[j]} reached its limit "
-                f"({np.degrees(d.qpos[j]):.1f} deg)"
+                f"({np.degrees(q[j]):.1f} deg)"
+            )
+        if d.qpos[6] <= self._pad_lo + 1e-4:
+            raise SimulationError(
+                f"t={t:.3f} s: the compliant tip pad bottomed out "
+                f"({-d.qpos[6] * 1e3:.1f} mm; force {-d.qpos[6] * self.config.pad_stiffness:.0f} N)"
             )
         if d.ncon:
             f = float(np.linalg.norm(self.contact_force()))

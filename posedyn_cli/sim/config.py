@@ -42,6 +42,12 @@ class CellConfig:
         {E}, m (see :class:`~posedyn_cli.control.robot.ToolGeometry`).
     handle_mass, tool_mass : float
         Mass of the handle (between the sensors) and of the tool below S_out, kg.
+    pad_stiffness, pad_damping : float
+        The compliant tip pad: spring (N/m) and damper (N·s/m) along the tool axis.
+    pad_travel : float
+        Largest pad deflection, m; reaching it is a SimulationError.
+    pad_mass : float
+        Mass of the pad and tip sphere, kg (part of the tool below S_out).
     max_contact_force : float
         A tip contact force above this ends the run with a SimulationError, N.
     ik_damping : float
@@ -64,6 +70,10 @@ class CellConfig:
     tip: float
     handle_mass: float
     tool_mass: float
+    pad_stiffness: float
+    pad_damping: float
+    pad_travel: float
+    pad_mass: float
     max_contact_force: float
     ik_damping: float
 
@@ -81,8 +91,10 @@ class CellConfig:
             raise ValueError("hfield_cell must be > 0 and smaller than tip_radius")
         if not 0 <= self.inner_sensor < self.handle < self.outer_sensor < self.tip:
             raise ValueError("need 0 <= inner_sensor < handle < outer_sensor < tip")
-        if self.tip - self.outer_sensor <= 2 * self.tip_radius:
-            raise ValueError("tip - outer_sensor must exceed the tip diameter")
+        if self.tip - self.outer_sensor <= 2 * self.tip_radius + self.pad_travel:
+            raise ValueError("tip - outer_sensor must exceed the tip diameter plus pad_travel")
+        if min(self.pad_stiffness, self.pad_travel, self.pad_mass) <= 0 or self.pad_damping < 0:
+            raise ValueError("pad_stiffness, pad_travel, pad_mass must be > 0, pad_damping >= 0")
         if self.handle_mass <= 0 or self.tool_mass <= 0 or self.max_contact_force <= 0:
             raise ValueError("handle_mass, tool_mass and max_contact_force must be > 0")
 

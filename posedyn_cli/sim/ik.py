@@ -29,20 +29,24 @@ class DlsIk:
     Parameters
     ----------
     model : mujoco.MjModel
-        The model; its first ``nv`` dofs are the arm's hinge joints.
+        The model; its first ``n_joints`` dofs (qpos = qvel entries) are the arm's hinges.
     site : str
         Name of the site to place.
     damping : float
         λ of the damped least squares.
+    n_joints : int
+        Number of leading joints the IK moves (the rest stay at their model defaults).
     """
 
-    def __init__(self, model: mujoco.MjModel, site: str, damping: float) -> None:
+    def __init__(self, model: mujoco.MjModel, site: str, damping: float,
+                 n_joints: int = 6) -> None:
         self.model = model
         self.data = mujoco.MjData(model)
         self.site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, site)
         self.lam2 = float(damping) ** 2
-        self.lo = model.jnt_range[:, 0].copy()
-        self.hi = model.jnt_range[:, 1].copy()
+        self.n = n_joints
+        self.lo = model.jnt_range[:n_joints, 0].copy()
+        self.hi = model.jnt_range[:n_joints, 1].copy()
         self._jac = np.zeros((6, model.nv))
         self._cur = np.zeros(4)
         self._neg = np.zeros(4)
@@ -76,7 +80,8 @@ class DlsIk:
         errors are below the tolerances or after ``max_iter`` iterations.
         """
         d = self.data
-        d.qpos[:] = q0
+        d.qpos[:] = self.model.qpos0
+        d.qpos[:self.n] = q0
         quaternion = np.asarray(quaternion, dtype=np.float64)
         if quaternion[0] < 0:
             quaternion = -quaternion
@@ -87,12 +92,12 @@ class DlsIk:
                 break
             mujoco.mj_comPos(self.model, d)
             mujoco.mj_jacSite(self.model, d, self._jac[:3], self._jac[3:], self.site)
-            j = self._jac
+            j = self._jac[:, :self.n]
             dq = j.T @ np.linalg.solve(j @ j.T + self.lam2 * np.eye(6), e)
-            d.qpos[:] = np.clip(d.qpos + dq, self.lo, self.hi)
+            d.qpos[:self.n] = np.clip(d.qpos[:self.n] + dq, self.lo, self.hi)
             e = self._error(position, quaternion)
         return IkResult(
-            q=d.qpos.copy(),
+            q=d.qpos[:self.n].copy(),
             position_error=float(np.linalg.norm(e[:3])),
             rotation_error=float(np.linalg.norm(e[3:])),
         )

@@ -9,7 +9,9 @@ downloaded. Body ``link{i}`` carries joint ``i`` about its local z axis and sits
 Tool stack along the flange z axis (paper Fig. 2): body ``handle`` (origin at S_in, site
 ``s_in``; its centre of mass is the grip point C0, where the operator's ``xfrc_applied``
 acts) → body ``tool`` (origin at S_out, site ``s_out``) with a sphere tip whose lowest point
-is the tool tip {E} (site ``tip``). The force/torque sensors at ``s_in`` and ``s_out`` read
+is the tool tip {E} (site ``tip``, on the rigid tool). The sphere rides on body ``pad``: a
+slide joint along the tool axis with a spring and damper, the tool's compliant pad.
+The force/torque sensors at ``s_in`` and ``s_out`` read
 the wrench between those bodies and their parents. Only the tip collides, and only with the
 mold ``hfield`` (a concave mesh would collide as its convex hull).
 
@@ -116,12 +118,16 @@ def _tool_xml(cfg: CellConfig) -> str:
         '<site name="s_out" size="0.012" rgba="0 0 1 1"/>'
         f'<inertial pos="0 0 {0.5 * tip:.12g}" mass="{cfg.tool_mass}" '
         f'diaginertia="{i_t:.6g} {i_t:.6g} {i_t:.6g}"/>'
-        f'<geom type="capsule" fromto="0 0 0 0 0 {tip - 2 * r:.12g}" size="{0.6 * r:.4g}" '
-        'rgba="0.5 0.5 0.5 1"/>'
-        f'<geom name="tip" type="sphere" pos="0 0 {tip - r:.12g}" size="{r:.12g}" '
-        'contype="1" conaffinity="1" condim="3" rgba="0.9 0.1 0.1 1"/>'
+        f'<geom type="capsule" fromto="0 0 0 0 0 {tip - 2 * r - cfg.pad_travel:.12g}" '
+        f'size="{0.6 * r:.4g}" rgba="0.5 0.5 0.5 1"/>'
         f'<site name="tip" pos="0 0 {tip:.12g}" size="0.004"/>'
-        "</body></body>"
+        f'<body name="pad" pos="0 0 {tip - r:.12g}" gravcomp="1">'
+        f'<joint name="pad" type="slide" axis="0 0 1" range="{-cfg.pad_travel:.12g} 0.001" '
+        f'stiffness="{cfg.pad_stiffness:.12g}" damping="{cfg.pad_damping:.12g}"/>'
+        f'<inertial pos="0 0 0" mass="{cfg.pad_mass:.12g}" diaginertia="1e-5 1e-5 1e-5"/>'
+        f'<geom name="tip" type="sphere" size="{r:.12g}" contype="1" conaffinity="1" '
+        'condim="3" rgba="0.9 0.1 0.1 1"/>'
+        "</body></body></body>"
     )
 
 
