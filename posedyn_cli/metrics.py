@@ -374,7 +374,8 @@ def _interactions(t: NDArray[np.float64], arc: NDArray[np.float64],
     out: list[dict[str, float]] = []
     for g in np.flatnonzero((to == inter) & (frm != inter)):
         t_grab = float(et[g])
-        rel = np.flatnonzero((frm == inter) & (et >= t_grab))
+        # a release leaves INTERACTION for another subtask (an abort has to_subtask -1)
+        rel = np.flatnonzero((frm == inter) & (to >= 0) & (to != inter) & (et >= t_grab))
         t_rel = float(et[rel[0]]) if rel.size else math.nan
         rec = np.flatnonzero((to == int(Subtask.EXECUTE)) & (et > t_rel)) if rel.size else rel
         t_rec = float(et[rec[0]]) if rec.size else math.nan

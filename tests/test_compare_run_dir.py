@@ -120,3 +120,15 @@ def test_event_defaults_and_nan_metrics(tmp_path: Path) -> None:
     assert r.metrics["force_rmse_n"] is None and r.metrics["extra"] == [1.0, None]
     assert r.metrics["real_time_factor"] is None  # no wall time given
     assert r.events["from_subtask"].iloc[0] == -1
+
+
+def test_extra_column_field_metadata(tmp_path: Path) -> None:
+    df, _ = simple_run()
+    df["op_fx"] = 1.0
+    info = RunInfo("ds", "nominal", "p.toml", "c" * 64)
+    d = write_run_dir(tmp_path / "r", df, [], {"duration_s": 1.0}, info,
+                      lambda p: p.write_bytes(b"x"),
+                      fields={"op_fx": {"unit": "N", "frame": "B"}, "fd": {"note": "eq. 13"}})
+    f = read_run_dir(d).run.fields
+    assert f["op_fx"] == {"unit": "N", "frame": "B"}
+    assert f["fd"] == {"unit": "N", "frame": "E", "note": "eq. 13"}

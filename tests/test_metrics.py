@@ -213,3 +213,11 @@ def test_orientation_error_of_a_composed_rotation() -> None:
     meas = quat_mul(rot_z(90), quat_from_rotvec([math.radians(30), 0, 0]))
     _, ori_err, _ = path_errors([[1.0, 0.5, 0.0]], meas[None], p, q)
     assert math.degrees(ori_err[0]) == pytest.approx(30.0, abs=1e-9)
+
+
+def test_abort_during_interaction_is_no_release() -> None:
+    df, demo = simple_run()
+    events = events_frame([Event(1.0, "transition", EXE, INTER, "grab"),
+                           Event(1.5, "abort", INTER, -1, "speed limit")])
+    (i,) = compute_run_metrics(df, events, demo)["interactions"]
+    assert math.isnan(i["t_release_s"]) and math.isnan(i["resume_distance_m"])

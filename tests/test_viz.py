@@ -27,7 +27,8 @@ def rrd(tmp_path_factory: pytest.TempPathFactory, repo_root: Path) -> tuple[Path
     df = run_frame(pos, quat, t, sub, fn=np.full(N, 9.0), fd=np.full(N, 10.0))
     events = events_frame([
         Event(0.5, "transition", int(Subtask.REACH), int(Subtask.EXECUTE), "|f_z| = 3.2 N >= 3 N"),
-        Event(2.0, "abort", reason="contact force 51 N over the sensor range"),
+        Event(2.0, "abort", int(Subtask.EXECUTE), reason="contact force 51 N over the range"),
+        Event(2.1, "info", reason="saved"),
     ])
     mold = load_mold_mesh(repo_root / "datasets" / "mold.stl", [0.5, 0.0, 0.0])
     arm = np.repeat(np.linspace([0, 0, 0], [0.4, 0, 0.15], 7)[None], N, axis=0)
@@ -55,7 +56,7 @@ def test_rrd_holds_entities_timeline_and_blueprint(rrd: tuple[Path, np.ndarray])
 def test_rrd_events_text_log(rrd: tuple[Path, np.ndarray]) -> None:
     texts = read_rrd_summary(rrd[0]).event_texts
     assert texts == ("transition: reach -> execute (|f_z| = 3.2 N >= 3 N)",
-                     "abort (contact force 51 N over the sensor range)")
+                     "abort in execute (contact force 51 N over the range)", "info (saved)")
 
 
 def test_rrd_quaternions_are_xyzw(rrd: tuple[Path, np.ndarray]) -> None:

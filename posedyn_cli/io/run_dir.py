@@ -289,6 +289,7 @@ def write_run_dir(
     metrics: Mapping[str, Any],
     meta: RunInfo,
     rrd_writer: Callable[[Path], None],
+    fields: Mapping[str, Mapping[str, str]] | None = None,
 ) -> Path:
     """Write a complete run directory atomically.
 
@@ -308,6 +309,8 @@ def write_run_dir(
     rrd_writer : callable
         Called with the path where ``run.rrd`` must be written (inside the temporary
         directory), e.g. ``lambda p: write_run_rrd(p, ...)``.
+    fields : mapping, optional
+        Field metadata (``unit``, ``frame``) of extra columns, merged over the defaults.
 
     Returns
     -------
@@ -338,8 +341,11 @@ def write_run_dir(
            "real_time_factor": _json_safe(rtf)}
     target = Path(path)
     with atomic_directory(target) as tmp:
+        all_fields = {k: dict(v) for k, v in _RUN_FIELDS.items()}
+        for k, v in (fields or {}).items():
+            all_fields.setdefault(k, {}).update(v)
         write_trajectory(tmp / RUN_FILE, data, kind="run", meta=run_meta, wrench_frame="E",
-                         fields=_RUN_FIELDS)
+                         fields=all_fields)
         _write_events(tmp / EVENTS_FILE, ev, run_meta)
         (tmp / METRICS_FILE).write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
         rrd_writer(tmp / RRD_FILE)

@@ -134,8 +134,10 @@ def _event_lines(events: pd.DataFrame) -> tuple[list[str], list[str]]:
 
     texts, levels = [], []
     for row in events.itertuples(index=False):
-        if int(row.from_subtask) >= 0 or int(row.to_subtask) >= 0:
+        if int(row.from_subtask) >= 0 and int(row.to_subtask) >= 0:
             text = f"{row.kind}: {name(row.from_subtask)} -> {name(row.to_subtask)}"
+        elif int(row.from_subtask) >= 0:
+            text = f"{row.kind} in {name(row.from_subtask)}"
         else:
             text = str(row.kind)
         if row.reason:
