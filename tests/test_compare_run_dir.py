@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 from run_dir_fakes import make_run_dir, simple_run
@@ -132,3 +133,12 @@ def test_extra_column_field_metadata(tmp_path: Path) -> None:
     f = read_run_dir(d).run.fields
     assert f["op_fx"] == {"unit": "N", "frame": "B"}
     assert f["fd"] == {"unit": "N", "frame": "E", "note": "eq. 13"}
+
+
+def test_events_with_missing_codes(tmp_path: Path) -> None:
+    d = make_run_dir(tmp_path / "run")
+    pd.DataFrame({"t": [1.0], "kind": ["transition"], "from_subtask": [np.nan],
+                  "to_subtask": [2.0], "reason": [""], "detail": [""]}).to_parquet(
+        d / "events.parquet")
+    with pytest.raises(DataError, match="events.parquet: column 'from_subtask' has missing"):
+        read_run_dir(d)

@@ -404,8 +404,9 @@ def read_events(path: str | Path) -> pd.DataFrame:
     for c in ("t", "from_subtask", "to_subtask"):
         if not pd.api.types.is_numeric_dtype(df[c]) or pd.api.types.is_bool_dtype(df[c]):
             raise DataError(f"column {c!r} is {df[c].dtype}, expected numbers", path)
-    if len(df) and not np.all(np.isfinite(df["t"].to_numpy(np.float64))):
-        raise DataError("column 't' has non-finite values", path)
+    for c in ("t", "from_subtask", "to_subtask"):
+        if len(df) and not np.all(np.isfinite(df[c].to_numpy(np.float64))):
+            raise DataError(f"column {c!r} has missing or non-finite values", path)
     return events_frame(df)
 
 
