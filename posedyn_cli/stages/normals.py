@@ -244,18 +244,21 @@ def local_velocity(
     reach = int(max((hi - 1 - idx).max(), (idx - lo).max()))
     # time unit of the fit: the window scale keeps the 3x3 systems well conditioned
     scale = max(float(np.median(t[hi - 1] - t[lo])), 1e-12)
-    moments = np.zeros((n, 5))
-    rhs = np.zeros((n, 3, x.shape[1]))
-    powers = np.arange(5)
+    moments = np.zeros((5, n))
+    rhs = np.zeros((3, n, x.shape[1]))
     for j in range(-reach, reach + 1):
         k = idx + j
-        ok = (k >= lo) & (k < hi)
-        ii = idx[ok]
-        tau = (t[k[ok]] - t[ii]) / scale
-        p = tau[:, None] ** powers
-        moments[ii] += p
-        rhs[ii] += p[:, :3, None] * x[k[ok]][:, None, :]
-    gram = moments[:, [[0, 1, 2], [1, 2, 3], [2, 3, 4]]]
+        w = ((k >= lo) & (k < hi)).astype(np.float64)
+        k = np.clip(k, 0, n - 1)
+        tau = (t[k] - t) / scale
+        p = w
+        for m in range(5):
+            moments[m] += p
+            if m < 3:
+                rhs[m] += p[:, None] * x[k]
+            p = p * tau
+    gram = np.moveaxis(moments[[[0, 1, 2], [1, 2, 3], [2, 3, 4]]], -1, 0)
+    rhs = np.moveaxis(rhs, 0, 1)
     coef = np.linalg.solve(gram, rhs)
     return coef[:, 1, :] / scale
 
