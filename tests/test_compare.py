@@ -187,3 +187,17 @@ def test_run_given_twice_refused(runs: dict[str, list[Path]], tmp_path: Path) ->
     res = invoke("compare", str(runs["ds"][0]), str(runs["ds"][0]) + "/", "-o", str(out))
     assert res.exit_code == 1 and "given twice" in res.output
     assert not out.exists()
+
+
+def test_directory_of_repeats_is_expanded(tmp_path: Path) -> None:
+    for k in range(2):
+        make_run_dir(tmp_path / "ds-nominal" / f"rep-{k:02d}", seed=k,
+                     overrides={"force_rmse_n": 0.4 + 0.2 * k})
+    (tmp_path / "ds-nominal" / "repeats.json").write_text("{}")
+    out = tmp_path / "c.md"
+    res = invoke("compare", str(tmp_path / "ds-nominal"), "-o", str(out))
+    assert res.exit_code == 0, res.output
+    assert row_of(out.read_text(), "ds", "nominal")[2:7] == ["2", "0", "1.00 ± 0.00",
+                                                             "0.00 ± 0.00", "0.50 ± 0.14"]
+    res = invoke("compare", str(tmp_path), "-o", str(out))  # no run dirs directly below
+    assert res.exit_code == 1 and "missing run.parquet" in res.output

@@ -34,9 +34,10 @@ def command(run_dirs: tuple[Path, ...], output: Path, csv_path: Path | None,
             spread_factor: float) -> None:
     """Compare run directories of `posedyn reproduce`: one row per planner x scenario.
 
-    Prints the Markdown results table and writes OUTPUT (plus CSV/Parquet if asked).
-    Aborted runs are counted and listed, not averaged in. Runs of different pipeline files
-    cannot be mixed in one table.
+    A RUN_DIR of `reproduce --repeats N` (holding rep-XX run directories) stands for all
+    its repeats. Prints the Markdown results table and writes OUTPUT (plus CSV/Parquet if
+    asked). Aborted runs are counted and listed, not averaged in. Runs of different
+    pipeline files cannot be mixed in one table.
     """
     if golden is not None and write_golden is not None:
         raise click.UsageError("give either --golden (check) or --write-golden (make), not both")

@@ -29,7 +29,7 @@ from posedyn_cli.io.golden import (
     read_golden,
     write_golden,
 )
-from posedyn_cli.io.run_dir import RunDir, read_run_dir
+from posedyn_cli.io.run_dir import METRICS_FILE, RUN_DIR_FILES, RunDir, read_run_dir
 
 
 @dataclass(frozen=True)
@@ -392,6 +392,24 @@ def check_golden(rows: Sequence[Row], golden: GoldenFile, pipeline_sha256: str) 
     return report
 
 
+def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:
+    """Expand directories of repeats into their run directories.
+
+    A directory that holds none of the run files but has subdirectories with a
+    ``metrics.json`` (``reproduce --repeats`` writes ``RUN_DIR/rep-XX``) stands for those
+    subdirectories, sorted by name; every other path is kept as it is (and validated later).
+    """
+    out: list[Path] = []
+    for p in map(Path, paths):
+        if p.is_dir() and not any((p / f).exists() for f in RUN_DIR_FILES):
+            subs = sorted(c for c in p.iterdir() if c.is_dir() and (c / METRICS_FILE).is_file())
+            if subs:
+                out += subs
+                continue
+        out.append(p)
+    return out
+
+
 def compare_runs(
     run_dirs: Sequence[str | Path],
     output: str | Path,
@@ -406,7 +424,8 @@ def compare_runs(
     Parameters
     ----------
     run_dirs : sequence of path-like
-        Run directories written by ``reproduce``.
+        Run directories written by ``reproduce``, or directories of repeats
+        (:func:`expand_run_dirs`).
     output : path-like
         The Markdown comparison.
     csv, parquet : path-like, optional
@@ -429,6 +448,7 @@ def compare_runs(
         raise DataError("no run directories given")
     if not spread_factor > 0:
         raise ValueError("spread_factor must be > 0")
+    run_dirs = expand_run_dirs(run_dirs)
     seen: dict[Path, str | Path] = {}
     for p in run_dirs:
         key = Path(p).resolve()
