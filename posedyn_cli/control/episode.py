@@ -5,6 +5,18 @@ supervisor pick the subtask from the sensed forces, run the motion controller of
 subtask (admittance C for reach/execute, admittance A for interaction) and command the
 pose. The loop knows the robot only through :class:`~posedyn_cli.control.robot.Robot`; a
 caller that needs to act on the world each period (the simulated operator) passes a hook.
+
+Which pose the command is added to
+----------------------------------
+Eqs. 15 and 18 add ``ξ̇ dt`` to the *measured* pose ``ξ_e`` (``command_base="measured"``).
+On a position servo that is not infinitely stiff, an external force (the contact, the
+operator) deflects the arm a little; re-basing every command on the deflected pose
+accepts that deflection as the new set-point, so the arm ratchets away from any force at
+``deflection / period`` — measured in the MuJoCo cell: ~5 mm/s under 10 N at 50 Hz and ten
+times that at 500 Hz. ``command_base="commanded"`` (the default) adds ``ξ̇ dt`` to the
+previous *commanded* pose instead, re-basing on the measured pose when the two drift more
+than ``rebase_distance`` apart and at every subtask switch. On a stiff real arm both are
+the same; the planner is stepped from the measured pose in both cases.
 """
 
 from __future__ import annotations
@@ -19,6 +31,7 @@ from posedyn_cli.control.motion import ContactMotion, InteractionMotion
 from posedyn_cli.control.robot import Robot, RobotState
 from posedyn_cli.control.sensing import contact_wrench, inner_wrench, operator_wrench
 from posedyn_cli.control.supervisor import (
+    DONE,
     EXECUTE,
     INTERACT,
     REACH,
@@ -80,6 +93,8 @@ def run_episode(
     controllers: EpisodeControllers,
     hook: Callable[[float, RobotState], None] | None = None,
     progress: Callable[[float], None] | None = None,
+    command_base: str = "commanded",
+    rebase_distance: float = 0.005,
 ) -> EpisodeLog:
     """Run the contact task until the supervisor ends it.
 
@@ -96,6 +111,11 @@ def run_episode(
         Called as ``hook(t, state)`` each period before the command (e.g. the operator).
     progress : callable, optional
         Called with the run time (s) each period.
+    command_base : {"commanded", "measured"}
+        Pose the commanded increment is added to (see the module docstring).
+    rebase_distance : float
+        With ``"commanded"``: re-base on the measured pose when the last command is farther
+        than this from it, m.
 
     Returns
     -------
@@ -103,6 +123,8 @@ def run_episode(
         Every period and every event. A safety stop or a robot error (joint or speed
         limit) ends the loop with ``aborted`` set; it is not raised.
     """
+    if command_base not in ("commanded", "measured"):
+        raise ValueError("command_base must be 'commanded' or 'measured'")
     sup = controllers.supervisor
     contact, interaction = controllers.contact, controllers.interaction
     tool = robot.tool
@@ -114,6 +136,7 @@ def run_episode(
     planner.reset(state.position, state.quaternion)
     contact.reset()
     interaction.reset()
+    base_p, base_q = np.array(state.position, float), np.array(state.quaternion, float)
     wall0 = time.perf_counter()
     while True:
         t = state.t - t0
@@ -135,14 +158,20 @@ def run_episode(
                 contact.reset()
             elif sub == EXECUTE:
                 contact.reset(contact.admittance.rate)
-        fd = sup.alpha * planner.desired_force(step.demo_index)
+        # the last row (a terminal state) keeps the α and subtask it was reached in
+        row_subtask = sub if not sup.finished else (DONE if sub == DONE else before)
+        alpha = sup.alpha_for(before if sup.finished else sub)
+        fd = alpha * planner.desired_force(step.demo_index)
+        if (command_base == "measured" or sub != before
+                or float(np.linalg.norm(base_p - state.position)) > rebase_distance):
+            base_p, base_q = np.array(state.position, float), np.array(state.quaternion, float)
         if sup.finished:
             cmd_p, cmd_q, dvz = state.position, state.quaternion, 0.0
         elif sub == INTERACT:
-            cmd = interaction.command(state.position, state.quaternion, step, op_b, dt)
+            cmd = interaction.command(base_p, base_q, step, op_b, dt)
             cmd_p, cmd_q, dvz = cmd.position, cmd.quaternion, 0.0
         else:
-            cmd = contact.command(state.position, state.quaternion, step, fd, fe[2], dt)
+            cmd = contact.command(base_p, base_q, step, fd, fe[2], dt)
             cmd_p, cmd_q, dvz = cmd.position, cmd.quaternion, contact.admittance.rate
         log.append(
             t=t, position=np.array(state.position, float), quaternion=np.array(state.quaternion,
@@ -150,8 +179,8 @@ def run_episode(
             command_position=np.array(cmd_p, float), command_quaternion=np.array(cmd_q, float),
             contact=fe, inner=np.array(state.wrench_inner, float),
             outer=np.array(state.wrench_outer, float), operator=op_b, desired_force=fd,
-            normal_force=float(fe[2]), subtask=before if sup.finished else sub,
-            alpha=sup.alpha, step_time=step_time, demo_index=float(step.demo_index),
+            normal_force=float(fe[2]), subtask=row_subtask,
+            alpha=alpha, step_time=step_time, demo_index=float(step.demo_index),
             correction_z=dvz,
         )
         if progress is not None:
@@ -160,6 +189,7 @@ def run_episode(
             break
         if hook is not None:
             hook(t, state)
+        base_p, base_q = np.array(cmd_p, float), np.array(cmd_q, float)
         try:
             robot.command(cmd_p, cmd_q)
             state = robot.read()

@@ -163,7 +163,11 @@ class Supervisor:
     @property
     def alpha(self) -> float:
         """α of eq. 13 for the current subtask (the reach value outside execution)."""
-        return self.params.execute_alpha if self.subtask == EXECUTE else self.params.reach_alpha
+        return self.alpha_for(self.subtask)
+
+    def alpha_for(self, subtask: str) -> float:
+        """α of eq. 13 in a given subtask."""
+        return self.params.execute_alpha if subtask == EXECUTE else self.params.reach_alpha
 
     @property
     def finished(self) -> bool:

@@ -61,6 +61,11 @@ class ReproduceConfig:
         Caps on the commanded twist of both motion controllers, m/s and rad/s.
     planner_max_linear_speed, planner_max_angular_speed : float
         Speed caps passed to the DS planner, m/s and rad/s.
+    command_base : {"commanded", "measured"}
+        Pose each command increment is added to: the previous command (default) or the
+        measured pose as eqs. 15/18 print it (see :mod:`posedyn_cli.control.episode`).
+    rebase_distance : float
+        With ``"commanded"``: re-base on the measured pose beyond this drift, m.
     duration_factor, duration_margin : float
         A run is aborted when not done within ``duration_factor`` × the demo duration
         + the scenario's interaction time + ``duration_margin`` s.
@@ -73,6 +78,8 @@ class ReproduceConfig:
     max_angular_speed: float = 1.0
     planner_max_linear_speed: float = 0.1
     planner_max_angular_speed: float = 0.5
+    command_base: str = "commanded"
+    rebase_distance: float = 0.005
     duration_factor: float = 3.0
     duration_margin: float = 20.0
     variations: VariationConfig = field(default_factory=VariationConfig)
@@ -84,6 +91,10 @@ class ReproduceConfig:
                      "planner_max_angular_speed", "duration_factor"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0")
+        if self.command_base not in ("commanded", "measured"):
+            raise ValueError("command_base must be 'commanded' or 'measured'")
+        if not self.rebase_distance > 0:
+            raise ValueError("rebase_distance must be > 0")
         if self.duration_margin < 0:
             raise ValueError("duration_margin must be >= 0")
 

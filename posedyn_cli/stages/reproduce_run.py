@@ -226,7 +226,9 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
         arm.append(cell.link_poses().positions)
         hand_wrench.append(cell.hand_wrench)
 
-    log = run_episode(cell, planner, controllers, hook=hook, progress=progress)
+    log = run_episode(cell, planner, controllers, hook=hook, progress=progress,
+                      command_base=settings.reproduce.command_base,
+                      rebase_distance=settings.reproduce.rebase_distance)
     # the last row has no command after it: repeat the last arm pose and hand wrench
     while len(arm) < len(log):
         arm.append(cell.link_poses().positions)
