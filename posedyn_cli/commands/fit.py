@@ -3,11 +3,20 @@
 from __future__ import annotations
 
 import math
-import sys
 
 import click
 
-from posedyn_cli.stages.fit import run_fit
+from posedyn_cli.stages.fit import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, run_fit
+
+
+def _command_line(ctx: click.Context) -> str:
+    """The equivalent full command line (all options explicit), for the model's metadata."""
+    parts = ["posedyn fit", str(ctx.params["demo"]), "-o", str(ctx.params["output"])]
+    for name, value in ctx.params.items():
+        if name not in ("demo", "output") and value is not None:
+            opt = {"n_maps": "maps"}.get(name, name).replace("_", "-")
+            parts += [f"--{opt}", str(value)]
+    return " ".join(parts)
 
 
 @click.command("fit")
@@ -53,7 +62,7 @@ def command(
         demo, output, method=method, dmp_variant=dmp_variant, n_maps=n_maps,
         match_beta=match_beta, rho_fraction=rho_fraction, tolerance=tolerance, beta=beta,
         p_ratio=p_ratio, dmp_weights=dmp_weights, force_lam=force_lam,
-        command=" ".join(["posedyn", *sys.argv[1:]]),
+        command=_command_line(click.get_current_context()),
     )
     what = "matching" if res.method == "ds" else "reproduction"
     click.echo(f"fit {res.method}: {res.n_samples} samples in {res.fit_time * 1e3:.1f} ms"
@@ -68,4 +77,12 @@ def command(
         click.echo(f"maps: {res.details['n_maps']} (start/end residual "
                    f"{res.details['start_error'] * 1e3:.2g}/{res.details['end_error'] * 1e3:.2g}"
                    " mm)")
+        v = res.details["demo_peak_speed"]
+        w = res.details["demo_peak_angular_speed"]
+        if v > DEFAULT_MAX_LINEAR_SPEED or w > DEFAULT_MAX_ANGULAR_SPEED:
+            click.echo(
+                f"note: the demo peaks at {v:.3f} m/s and {w:.3f} rad/s, above the default DS "
+                f"caps ({DEFAULT_MAX_LINEAR_SPEED} m/s, {DEFAULT_MAX_ANGULAR_SPEED} rad/s): "
+                "a capped rollout lags the demo; raise the caps in plan/reproduce"
+            )
     click.echo(f"wrote {res.path}")

@@ -106,7 +106,7 @@ class PoseDSSettings:
 
     matching: FitSettings = field(default_factory=FitSettings)
     beta: float = -2.0
-    p_ratio: float = 6.0
+    p_ratio: float = 20.0
     force_lam: float | None = None
 
     def __post_init__(self) -> None:
@@ -347,6 +347,10 @@ def fit_pose_ds(
         "end_error": float(pos_err[-1]),
         "orientation_rms_deg": float(np.sqrt(np.mean(ang**2))),
         "orientation_max_deg": float(ang.max()),
+        "demo_peak_speed": float(np.max(np.linalg.norm(np.diff(x, axis=0), axis=1) / np.diff(t))),
+        "demo_peak_angular_speed": float(
+            np.max(angular_distance(q[1:], q[:-1]) / np.diff(t))
+        ),
     }
     return model
 

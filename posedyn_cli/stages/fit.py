@@ -19,7 +19,14 @@ from posedyn_cli import __version__
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.learning.diffeo import FitSettings
-from posedyn_cli.learning.pose_ds import PoseDSSettings, fit_pose_ds
+from posedyn_cli.learning.pose_ds import (
+    DEFAULT_MAX_ANGULAR_SPEED,
+    DEFAULT_MAX_LINEAR_SPEED,
+    PoseDSSettings,
+    fit_pose_ds,
+)
+
+__all__ = ["DEFAULT_MAX_ANGULAR_SPEED", "DEFAULT_MAX_LINEAR_SPEED", "FitResult", "run_fit"]
 
 #: Fewest demo samples ``fit`` accepts.
 MIN_SAMPLES = 10

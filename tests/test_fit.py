@@ -1,0 +1,119 @@
+"""``posedyn fit``: DS and DMP model files, the printed figures, and bad demos."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+from ds_fixtures import make_demo
+
+from posedyn_cli.cli import cli
+from posedyn_cli.io.model_file import load_model
+from posedyn_cli.io.trajectory import pose_frame, write_trajectory
+
+
+def write_demo(path: Path, n: int = 300, wrench_frame: str | None = "E", **mods) -> Path:
+    t, p, q, f = make_demo("wave", n=n, seed=4)
+    p = mods.get("positions", p)
+    z = np.zeros(n)
+    extra = {} if wrench_frame is None else dict(fx=z, fy=z, fz=f, tx=z, ty=z, tz=z)
+    write_trajectory(path, pose_frame(t, p, q, **extra), kind="demo",
+                     wrench_frame=wrench_frame)
+    return path
+
+
+def run(args: list[str]):
+    return CliRunner().invoke(cli, args, catch_exceptions=False)
+
+
+def test_fit_ds_writes_a_model_and_prints_time_and_error(tmp_path) -> None:
+    demo = write_demo(tmp_path / "demo.parquet")
+    out = tmp_path / "m.npz"
+    res = run(["fit", str(demo), "-o", str(out), "--maps", "200"])
+    assert res.exit_code == 0, res.output
+    assert re.search(r"fit ds: 300 samples in [\d.]+ ms", res.output)
+    m = re.search(r"position RMS ([\d.]+) mm .* orientation RMS ([\d.]+) deg", res.output)
+    assert m and float(m.group(1)) < 0.5 and float(m.group(2)) < 0.01
+    model = load_model(out, {"model-ds": 1})
+    assert model.meta["settings"]["matching"]["n_maps"] == 200
+    assert model.meta["n_samples"] == 300
+    assert "force_smoothed" in model.arrays
+    assert model.meta["command"].startswith("posedyn fit")
+
+
+def test_fit_dmp_variants(tmp_path) -> None:
+    demo = write_demo(tmp_path / "demo.parquet")
+    for variant in ("joint7", "cartesian"):
+        out = tmp_path / f"{variant}.npz"
+        res = run(["fit", str(demo), "-o", str(out), "--method", "dmp",
+                   "--dmp-variant", variant])
+        assert res.exit_code == 0, res.output
+        assert "fit dmp" in res.output and "reproduction error" in res.output
+        assert load_model(out, {"model-dmp": 1}).meta["dmp"]["variant"] == variant
+
+
+def test_fit_without_wrench_stores_no_force(tmp_path) -> None:
+    demo = write_demo(tmp_path / "demo.parquet", wrench_frame=None)
+    out = tmp_path / "m.npz"
+    assert run(["fit", str(demo), "-o", str(out)]).exit_code == 0
+    assert "force_smoothed" not in load_model(out, {"model-ds": 1}).arrays
+
+
+def _bad_demo(tmp_path: Path, what: str) -> Path:
+    path = tmp_path / f"{what}.parquet"
+    if what == "short":
+        return write_demo(path, n=9)
+    t, p, q, f = make_demo("wave", n=100, seed=1)
+    if what == "still":
+        p = np.repeat(p[:1], len(t), 0) + 1e-6 * np.arange(len(t))[:, None] / len(t)
+    elif what == "loop":
+        p = p.copy()
+        p[-1] = p[0] + 1e-4
+    elif what == "nan":
+        p = p.copy()
+        p[40, 1] = np.nan
+    df = pose_frame(t, p, q)
+    if what == "frame":
+        z = np.zeros(len(t))
+        df = pose_frame(t, p, q, fx=z, fy=z, fz=f, tx=z, ty=z, tz=z)
+        write_trajectory(path, df, kind="demo", wrench_frame="S_in")
+        return path
+    df.to_parquet(path)  # foreign file: NaNs and all reach read_trajectory's checks
+    return path
+
+
+@pytest.mark.parametrize(
+    ("what", "message"),
+    [
+        ("short", r"has 9 rows, this stage needs at least 10"),
+        ("still", r"demo does not move"),
+        ("loop", r"ends where it starts"),
+        ("nan", r"column 'y' has a non-finite value \(nan\) at row 40"),
+        ("frame", r"frame 'S_in', expected the contact wrench in \{E\}"),
+    ],
+)
+def test_bad_demos_are_clear_errors(tmp_path, what, message) -> None:
+    demo = _bad_demo(tmp_path, what)
+    out = tmp_path / "m.npz"
+    res = CliRunner().invoke(cli, ["fit", str(demo), "-o", str(out)])
+    assert res.exit_code == 1, res.output
+    assert re.search(message, res.output), res.output
+    assert str(demo) in res.output
+    assert "Traceback" not in res.output
+    assert not out.exists()
+    assert not list(tmp_path.glob(".m.npz*"))
+
+
+def test_missing_demo_and_bad_settings(tmp_path) -> None:
+    out = tmp_path / "m.npz"
+    res = CliRunner().invoke(cli, ["fit", str(tmp_path / "nope.parquet"), "-o", str(out)])
+    assert res.exit_code == 1 and "no such file" in res.output
+    demo = write_demo(tmp_path / "demo.parquet", n=50)
+    res = CliRunner().invoke(cli, ["fit", str(demo), "-o", str(out), "--beta", "1.0"])
+    assert res.exit_code == 2 and "beta must be negative" in res.output
+    res = CliRunner().invoke(cli, ["fit", str(demo), "-o", str(out), "--match-beta", "2"])
+    assert res.exit_code == 2 and "beta must be in (0, 1]" in res.output
+    assert not out.exists()
