@@ -46,6 +46,10 @@ def test_rrd_holds_entities_timeline_and_blueprint(rrd: tuple[Path, np.ndarray])
         assert ep in s.entity_paths, ep
     assert s.timelines == ("sim_time",)
     assert s.has_blueprint
+    assert s.blueprint_views == (("3D", "cell", "world"), ("TextDocument", "run", "run/info"),
+                                 ("TextLog", "events", "events"),
+                                 ("TimeSeries", "normal force (N)", "plots/force"),
+                                 ("TimeSeries", "pose error (mm, deg)", "plots/error"))
     assert s.application_id == "posedyn"
     assert s.rows["/world/tool"] == N and s.rows["/plots/force/measured"] == N
     assert s.time_range == pytest.approx((0.0, (N - 1) * 0.02))

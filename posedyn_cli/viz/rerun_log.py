@@ -25,6 +25,7 @@ import uuid
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -287,6 +288,9 @@ class RrdSummary:
         The ``events`` text-log lines in time order.
     time_range : tuple of float
         First and last ``sim_time`` stamp, s (NaN if none).
+    blueprint_views : tuple of (str, str, str)
+        The stored blueprint's views as ``(class, name, origin)``, e.g.
+        ``("TimeSeries", "normal force (N)", "plots/force")``, sorted.
     """
 
     entity_paths: tuple[str, ...]
@@ -297,6 +301,7 @@ class RrdSummary:
     components: dict[str, tuple[str, ...]]
     event_texts: tuple[str, ...]
     time_range: tuple[float, float]
+    blueprint_views: tuple[tuple[str, str, str], ...] = ()
 
 
 def read_rrd_summary(path: str | Path) -> RrdSummary:
@@ -317,9 +322,9 @@ def read_rrd_summary(path: str | Path) -> RrdSummary:
         recordings = reader.recordings()
         if not recordings:
             raise DataError("holds no Rerun recording", path)
-        has_blueprint = bool(reader.blueprints())
-        store = reader.stream().collect()
-        chunks = list(store.stream())
+        blueprints = reader.blueprints()
+        chunks = list(reader.stream().collect().stream())
+        views = _blueprint_views(reader, blueprints[0]) if blueprints else ()
     except DataError:
         raise
     except Exception as exc:  # the bindings raise plain exceptions on bad files
@@ -354,10 +359,34 @@ def read_rrd_summary(path: str | Path) -> RrdSummary:
     return RrdSummary(
         entity_paths=tuple(sorted(entities)),
         timelines=tuple(sorted(timelines)),
-        has_blueprint=has_blueprint,
+        has_blueprint=bool(blueprints),
         application_id=recordings[0].application_id,
         rows=rows,
         components={k: tuple(sorted(v)) for k, v in components.items()},
         event_texts=tuple(e[1] for e in events),
         time_range=(t_lo, t_hi) if np.isfinite(t_lo) else (float("nan"), float("nan")),
+        blueprint_views=views,
     )
+
+
+def _first_strings(batch: Any, name: str) -> list[str]:
+    """One string per row of a component column (its first element), "" where absent."""
+    if name not in batch.schema.names:
+        return [""] * batch.num_rows
+    out = []
+    for v in batch.column(name).to_pylist():
+        v = v[0] if isinstance(v, list) and v else v
+        out.append(v if isinstance(v, str) else "")
+    return out
+
+
+def _blueprint_views(reader: Any, store: Any) -> tuple[tuple[str, str, str], ...]:
+    views: list[tuple[str, str, str]] = []
+    for chunk in reader.stream(store=store).collect().stream():
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" not in batch.schema.names:
+            continue
+        views += zip(_first_strings(batch, "ViewBlueprint:class_identifier"),
+                     _first_strings(batch, "ViewBlueprint:display_name"),
+                     _first_strings(batch, "ViewBlueprint:space_origin"), strict=True)
+    return tuple(sorted(views))
