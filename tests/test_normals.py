@@ -308,3 +308,31 @@ def test_cli_help_and_version() -> None:
     proc = subprocess.run([sys.executable, "-m", "posedyn_cli", "--help"], capture_output=True,
                           text=True, cwd=REPO, timeout=60)
     assert proc.returncode == 0 and "normals" in proc.stdout
+
+
+def test_cli_pipeline_tables_and_precedence(default_demo: Path, tmp_path: Path) -> None:
+    pipe = tmp_path / "p.toml"
+    pipe.write_text(f'[mold]\nstl = "{MOLD_STL}"\nposition = [0.5, 0.0, 0.0]\n'
+                    "[normals]\nsmoothing = 0.3\nmin_speed = 0.001\n")
+    out = tmp_path / "ref.parquet"
+    runner = CliRunner()
+    result = runner.invoke(cli, ["normals", str(default_demo), "--pipeline", str(pipe),
+                                 "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert read_trajectory(out).meta["settings"] == {"max_distance": 0.01, "min_speed": 0.001,
+                                                     "smoothing": 0.3}
+    result = runner.invoke(cli, ["normals", str(default_demo), "--pipeline", str(pipe),
+                                 "--smoothing", "0.15", "-o", str(out)])
+    assert result.exit_code == 0, result.output
+    assert read_trajectory(out).meta["settings"]["smoothing"] == 0.15
+    # --mold wins over [mold].stl: a missing file named on the command line is reported
+    result = runner.invoke(cli, ["normals", str(default_demo), "--pipeline", str(pipe),
+                                 "--mold", str(tmp_path / "other.stl"), "-o", str(out)])
+    assert result.exit_code == 1 and "other.stl: no such mold file" in result.output
+    pipe.write_text(f'[mold]\nstl = "{MOLD_STL}"\n[normals]\nsmoothness = 0.3\n')
+    out.unlink()
+    result = runner.invoke(cli, ["normals", str(default_demo), "--pipeline", str(pipe),
+                                 "-o", str(out)])
+    assert result.exit_code == 2
+    assert "unknown key normals.smoothness" in result.output and str(pipe) in result.output
+    assert not out.exists()
