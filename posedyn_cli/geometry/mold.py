@@ -190,8 +190,8 @@ class MoldSurface:
         self.vertex_normals = _angle_weighted_vertex_normals(self.vertices, self.faces,
                                                              self.face_normals)
         self.centroids = tri.mean(axis=1)
-        self._radius = np.linalg.norm(tri - self.centroids[:, None, :], axis=2).max(axis=1)
-        self._max_radius = float(self._radius.max())
+        # largest centroid-to-vertex distance: the slack of the exact candidate search
+        self._max_radius = float(np.linalg.norm(tri - self.centroids[:, None, :], axis=2).max())
         self._tree = cKDTree(self.centroids)
         self._tree2d: cKDTree | None = None
 
@@ -361,7 +361,6 @@ class MoldSurface:
         lists = self._tree.query_ball_point(q[todo], radius)
         counts = np.fromiter((len(c) for c in lists), dtype=np.intp, count=len(lists))
         flat = np.concatenate([np.asarray(c, dtype=np.intp) for c in lists])
-
         starts = np.concatenate([[0], np.cumsum(counts)])
         # chunk by number of pairs to bound memory for queries far from the mold
         begin = 0
@@ -402,7 +401,7 @@ class MoldSurface:
             self._radius2d = float(np.linalg.norm(tri2 - c2[:, None, :], axis=2).max())
         lists = self._tree2d.query_ball_point(xy, self._radius2d * (1.0 + 1e-9))
         counts = np.fromiter((len(c) for c in lists), dtype=np.intp, count=len(lists))
-        fi = np.fromiter((f for c in lists for f in c), dtype=np.intp, count=int(counts.sum()))
+        fi = np.concatenate([np.asarray(c, dtype=np.intp) for c in lists] or [np.zeros(0, np.intp)])
         qi = np.repeat(np.arange(len(xy)), counts)
         tri = self.vertices[self.faces[fi]][:, :, :2]
         p = xy[qi]
