@@ -1,0 +1,324 @@
+"""The simulated operator: a hand gripping the handle C0 as a spring-damper.
+
+A :class:`Grip` turns a :class:`HandScript` (where the hand wants the grip point, how it
+holds the orientation, what force it adds) into the wrench applied to the handle body
+(``xfrc_applied``, {B}, at C0) at every physics step::
+
+    f = K (p* − p) − D v + f_ff          (K, D diagonal in {B}; zero K leaves an axis free)
+    τ = k_r log(q* ⊗ q⁻¹) − d_r ω
+
+clipped to ``max_force``. Scripts:
+
+* :class:`StrokeScript` — demonstration 1: the tip follows a smoothed way-point path over
+  the mold with a human-like speed variation and tremor, pressing lightly along −z_B.
+* :class:`PushScript` — demonstration 2: a pressing force along a given axis (the tool's),
+  no positioning.
+* :class:`RelativeScript` — interactions (``reproduce``): grab the handle at ``t_grab``
+  where it is, move it by offsets in {B} relative to that pose (key frames, linear in
+  between), then let go.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from posedyn_cli.geometry.quaternion import rotvec_from_quat
+from posedyn_cli.sim.config import OperatorConfig
+
+
+@dataclass(frozen=True)
+class HandTarget:
+    """What the hand wants at one instant.
+
+    Attributes
+    ----------
+    engaged : bool
+        Whether the hand touches the handle at all (False: zero wrench).
+    position : ndarray (3,) or None
+        Target of the grip point C0 in {B}, m (None: no positioning spring).
+    quaternion : ndarray (4,) or None
+        Target orientation of the tool in {B} (None: no rotational spring).
+    force : ndarray (3,)
+        Feed-forward force in {B}, N.
+    stiffness_mask : ndarray (3,)
+        Per-axis ({B}) factor on the translational stiffness (1 = full, 0 = free axis).
+    """
+
+    engaged: bool
+    position: np.ndarray | None = None
+    quaternion: np.ndarray | None = None
+    force: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    stiffness_mask: np.ndarray = field(default_factory=lambda: np.ones(3))
+
+
+class HandScript(Protocol):
+    """A time script for the hand."""
+
+    def target(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> HandTarget:
+        """The target at time ``t`` (s); the grip pose is given for scripts that anchor to it."""
+        ...
+
+
+class Grip:
+    """The hand: a spring-damper on the handle following a :class:`HandScript`.
+
+    Implements :class:`posedyn_cli.sim.cell.HandModel`; attach with ``cell.set_hand(grip)``.
+
+    Parameters
+    ----------
+    config : OperatorConfig
+        Stiffness, damping and force limit of the hand.
+    script : HandScript
+        What the hand does over time.
+    """
+
+    def __init__(self, config: OperatorConfig, script: HandScript) -> None:
+        self.config = config
+        self.script = script
+        self.last_target: HandTarget | None = None
+
+    def wrench(
+        self, t: float, position: np.ndarray, quaternion: np.ndarray,
+        linear_velocity: np.ndarray, angular_velocity: np.ndarray,
+    ) -> np.ndarray:
+        """Force and torque in {B} at C0 (N, N·m); see the module docstring."""
+        c = self.config
+        tg = self.script.target(t, position, quaternion)
+        self.last_target = tg
+        out = np.zeros(6)
+        if not tg.engaged:
+            return out
+        f = np.array(tg.force, dtype=np.float64)
+        mask = tg.stiffness_mask
+        if tg.position is not None:
+            f += mask * (c.stiffness * (tg.position - position) - c.damping * linear_velocity)
+        f -= (1.0 - mask) * c.axial_damping * linear_velocity
+        n = float(np.linalg.norm(f))
+        if n > c.max_force:
+            f *= c.max_force / n
+        out[:3] = f
+        if tg.quaternion is not None:
+            q = np.asarray(quaternion, dtype=np.float64)
+            qt = np.asarray(tg.quaternion, dtype=np.float64)
+            if np.dot(q, qt) < 0:
+                qt = -qt
+            err = _rotvec_between(qt, q)
+            out[3:] = c.rot_stiffness * err - c.rot_damping * angular_velocity
+        return out
+
+
+def _rotvec_between(target: np.ndarray, current: np.ndarray) -> np.ndarray:
+    """Rotation vector (rad, {B}) of ``target ⊗ current⁻¹``."""
+    w1, x1, y1, z1 = target
+    w2, x2, y2, z2 = current[0], -current[1], -current[2], -current[3]
+    q = np.array([
+        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+    ])
+    return rotvec_from_quat(q)
+
+
+def smooth_noise(rng: np.random.Generator, t: np.ndarray, rms: float,
+                 frequency: float, dims: int = 1) -> np.ndarray:
+    """Band-limited Gaussian noise of RMS ``rms`` around ``frequency`` (Hz) on times ``t``.
+
+    A sum of 12 random-phase sines with frequencies spread over ±50 % of ``frequency``.
+    Returns shape ``(len(t), dims)``.
+    """
+    t = np.asarray(t, dtype=np.float64)
+    out = np.zeros((len(t), dims))
+    if rms == 0:
+        return out
+    k = 12
+    for d in range(dims):
+        f = frequency * rng.uniform(0.5, 1.5, k)
+        ph = rng.uniform(0, 2 * np.pi, k)
+        a = rng.normal(0, 1, k)
+        s = (a[None, :] * np.sin(2 * np.pi * f[None, :] * t[:, None] + ph[None, :])).sum(axis=1)
+        out[:, d] = s * rms / np.sqrt(0.5 * np.sum(a * a))
+    return out
+
+
+def smooth_path(points: np.ndarray, spacing: float = 0.002, rounds: int = 4) -> np.ndarray:
+    """A polyline through ``points`` (k, 2) with corners cut (Chaikin), resampled evenly.
+
+    The end points are kept; the result has about one point every ``spacing`` m.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    for _ in range(rounds):
+        q = 0.75 * p[:-1] + 0.25 * p[1:]
+        r = 0.25 * p[:-1] + 0.75 * p[1:]
+        mid = np.empty((2 * len(q), p.shape[1]))
+        mid[0::2] = q
+        mid[1::2] = r
+        p = np.vstack([p[:1], mid, p[-1:]])
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    n = max(2, int(np.ceil(s[-1] / spacing)) + 1)
+    si = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(si, s, p[:, i]) for i in range(p.shape[1])])
+
+
+class StrokeScript:
+    """Demonstration 1: move the tool tip along an xy path over the mold, pressing lightly.
+
+    Parameters
+    ----------
+    path_xy : ndarray, shape (k, 2)
+        The tip path in {B}, m (evenly resampled; see :func:`smooth_path`).
+    height : callable
+        Mold height z (m, {B}) at points ``(..., 2)``.
+    quaternion : ndarray (4,)
+        The tool orientation the hand holds.
+    grip_offset : float
+        Distance from the tip {E} up the tool axis to the grip point C0, m.
+    speed : float
+        Mean tip speed, m/s.
+    press_force : float
+        Feed-forward press along −z_B, N.
+    t_start : float
+        Time the hand starts moving (after landing), s.
+    config : OperatorConfig
+        Tremor and speed variation.
+    rng : numpy Generator
+        Seeded randomness for the variation.
+    """
+
+    def __init__(self, path_xy: np.ndarray, height, quaternion: np.ndarray, grip_offset: float,
+                 speed: float, press_force: float, t_start: float, config: OperatorConfig,
+                 rng: np.random.Generator) -> None:
+        self.quaternion = np.asarray(quaternion, dtype=np.float64)
+        self.press = float(press_force)
+        self.t_start = float(t_start)
+        seg = np.linalg.norm(np.diff(path_xy, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        length = float(s[-1])
+        # time grid at 100 Hz: speed = mean · (1 + variation) with soft start and stop
+        dt = 0.01
+        ramp = min(0.6, 0.25 * length / speed)
+        n = int(np.ceil((length / speed + 4 * ramp) / dt)) + 2
+        tt = np.arange(n) * dt
+        var = 1.0 + smooth_noise(rng, tt, config.speed_variation, 0.25)[:, 0]
+        vel = speed * np.clip(var, 0.3, None) * np.clip(tt / ramp, 0, 1)
+        arc = np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dt)])
+        # soft stop: scale the last part so the arc ends exactly at the path end
+        k_end = int(np.searchsorted(arc, length))
+        tt, arc = tt[: k_end + 1], np.minimum(arc[: k_end + 1], length)
+        stop = np.clip((tt[-1] - tt) / ramp, 0, 1)
+        arc = length - (length - arc) * (1 - (1 - stop) ** 2)  # ease into the end point
+        self.duration = float(tt[-1])
+        self._t = tt
+        xy = np.column_stack([np.interp(arc, s, path_xy[:, i]) for i in range(2)])
+        self.tip_xy = xy  # the scripted tip path, no tremor
+        tremor = smooth_noise(rng, tt, config.tremor_amplitude, config.tremor_frequency, 2)
+        hxy = xy + tremor
+        self._hx, self._hy = hxy[:, 0], hxy[:, 1]
+        self._z = np.asarray(height(xy)) + grip_offset  # the grip sits above the tip
+        self._mask = np.array([1.0, 1.0, 0.0])
+        self._force = np.array([0.0, 0.0, -self.press])
+
+    def scripted_tip(self, t: np.ndarray) -> np.ndarray:
+        """The scripted (tremor-free) tip xy at stroke times ``t`` (s from ``t_start``)."""
+        return np.column_stack([np.interp(t, self._t, self.tip_xy[:, i]) for i in range(2)])
+
+    def target(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> HandTarget:
+        """The hand target at time ``t``."""
+        u = t - self.t_start
+        p = np.array([np.interp(u, self._t, self._hx), np.interp(u, self._t, self._hy),
+                      np.interp(u, self._t, self._z)])
+        return HandTarget(True, p, self.quaternion, self._force, self._mask)
+
+
+class PushScript:
+    """Demonstration 2: push along a (moving) axis with a force profile; no positioning.
+
+    Parameters
+    ----------
+    times : ndarray
+        Times of the force samples, s.
+    forces : ndarray
+        Pressing force at those times, N (> 0 pushes along ``axis``).
+    axis : callable
+        ``axis(t, quaternion) -> (3,)`` unit push direction in {B} (the tool z axis).
+    config : OperatorConfig
+        Rotational stiffness is not used: orientation is the robot's business here.
+    """
+
+    def __init__(self, times: np.ndarray, forces: np.ndarray, axis) -> None:
+        self._t = np.asarray(times, dtype=np.float64)
+        self._f = np.asarray(forces, dtype=np.float64)
+        self._axis = axis
+
+    def push(self, t: float) -> float:
+        """The scripted push at time ``t``, N."""
+        return float(np.interp(t, self._t, self._f))
+
+    def target(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> HandTarget:
+        """The hand target at time ``t``: force only, every axis free."""
+        a = self._axis(t, quaternion)
+        return HandTarget(True, None, None, self.push(t) * a, np.zeros(3))
+
+
+def force_profile(knots: list[tuple[float, float]], duration: float, times: np.ndarray,
+                  jitter: float, jitter_frequency: float,
+                  rng: np.random.Generator) -> np.ndarray:
+    """The demo-2 push at ``times`` (s, 0..duration): monotone cubic through the knots
+    (fractions of ``duration``) plus band-limited jitter, never below 0.5 N."""
+    k = np.asarray(knots, dtype=np.float64)
+    base = PchipInterpolator(k[:, 0] * duration, k[:, 1])(np.clip(times, 0, duration))
+    noise = smooth_noise(rng, times, jitter, jitter_frequency)[:, 0]
+    return np.maximum(base + noise, 0.5)
+
+
+class RelativeScript:
+    """Grab the handle at ``t_grab`` where it is and move it by offsets, then let go.
+
+    Parameters
+    ----------
+    t_grab : float
+        Time the hand closes on the handle, s.
+    keyframes : sequence of (float, array_like (3,))
+        ``(time after t_grab s, offset m in {B})`` of the grip point from where it was at
+        ``t_grab``; linear in between, starting from ``(0, 0)`` implicitly. The hand keeps
+        the orientation it found. It lets go after the last key frame.
+    """
+
+    def __init__(self, t_grab: float, keyframes: list[tuple[float, np.ndarray]]) -> None:
+        if not keyframes:
+            raise ValueError("keyframes must not be empty")
+        times = [0.0] + [float(k[0]) for k in keyframes]
+        if any(b <= a for a, b in zip(times, times[1:], strict=False)):
+            raise ValueError("keyframe times must increase from 0")
+        self.t_grab = float(t_grab)
+        self._t = np.array(times)
+        self._off = np.vstack([np.zeros(3)] + [np.asarray(k[1], float) for k in keyframes])
+        self.t_release = self.t_grab + float(self._t[-1])
+        self._anchor: tuple[np.ndarray, np.ndarray] | None = None
+
+    def target(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> HandTarget:
+        """The hand target at time ``t`` (disengaged outside the grab)."""
+        if t < self.t_grab or t > self.t_release:
+            return HandTarget(False)
+        if self._anchor is None:
+            self._anchor = (np.array(position, float), np.array(quaternion, float))
+        u = t - self.t_grab
+        off = np.array([np.interp(u, self._t, self._off[:, i]) for i in range(3)])
+        return HandTarget(True, self._anchor[0] + off, self._anchor[1])
+
+
+class ConstantWrench:
+    """A fixed wrench on the handle ({B}, at C0): for tests of the sensor model."""
+
+    def __init__(self, wrench: np.ndarray) -> None:
+        self._w = np.asarray(wrench, dtype=np.float64).copy()
+
+    def wrench(self, t: float, position: np.ndarray, quaternion: np.ndarray,
+               linear_velocity: np.ndarray, angular_velocity: np.ndarray) -> np.ndarray:
+        """The fixed wrench."""
+        return self._w.copy()

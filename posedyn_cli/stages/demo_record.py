@@ -1,0 +1,297 @@
+"""``demo-record``: the two kinesthetic demonstrations in the simulated cell (paper §2.1).
+
+Stage 1: the arm is under 6-D admittance A (eqs. 1–3) driven by S_in moved to the tool
+tip in {B} axes (eq. 2, about the tip since the commanded pose is the tip's); the
+simulated hand drives the ``[stroke]`` over the mold. Output: the tool-tip trajectory
+(kind ``demo``), the S_in wrench (frame ``S_in``, about its origin) and ``contact_fz``
+(F_e,z of eq. 7, N).
+
+Stage 2: the arm follows the reference (kind ``reference``, from ``normals``) in position
+and orientation, except along the reference's tool z axis where admittance B (eq. 6)
+follows the S_in force along that axis; the hand pushes with the ``[demo2]`` profile.
+Output: the trajectory and the contact wrench F_e in {E} (eq. 7; ``fz > 0`` pressing),
+and ``operator_force`` (the hand's scripted push, N).
+
+Both start with an unrecorded settle (landing on the mold), are sampled once per
+``[cell].control_period`` (the controllers' period, 50 Hz by default), and carry
+``source = "sim"`` and the pipeline tables in their metadata.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from posedyn_cli.config import PipelineFile, load_pipeline, section
+from posedyn_cli.control.admittance import (
+    Admittance1D,
+    Admittance1DParams,
+    Admittance6D,
+    AdmittanceParams,
+)
+from posedyn_cli.control.sensing import contact_wrench, inner_wrench
+from posedyn_cli.errors import ConfigError, DataError
+from posedyn_cli.geometry.mold import MoldConfig
+from posedyn_cli.geometry.quaternion import (
+    matrix_from_quat,
+    quat_from_matrix,
+    quat_from_rotvec,
+    quat_mul,
+    quat_slerp,
+)
+from posedyn_cli.io.trajectory import pose_frame, read_trajectory, write_trajectory
+from posedyn_cli.sim.cell import Cell
+from posedyn_cli.sim.config import CellConfig, Demo2Config, OperatorConfig, StrokeConfig
+from posedyn_cli.sim.mold_field import MoldField, sample_mold
+from posedyn_cli.sim.operator import Grip, PushScript, StrokeScript, force_profile, smooth_path
+
+
+@dataclass(frozen=True)
+class DemoResult:
+    """What a recording produced: the file, its row count and duration (s)."""
+
+    output: Path
+    rows: int
+    duration: float
+
+
+def _progress(total: int, enabled: bool | None, desc: str):
+    from tqdm import tqdm
+
+    show = sys.stderr.isatty() if enabled is None else enabled
+    return tqdm(total=total, desc=desc, disable=not show, unit="step", leave=False)
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+@dataclass
+class _Setup:
+    pipeline: PipelineFile
+    cell_cfg: CellConfig
+    operator: OperatorConfig
+    mold_cfg: MoldConfig
+    mold_path: Path
+    field: MoldField
+
+
+def _setup(pipeline_path: str | Path) -> _Setup:
+    pl = load_pipeline(pipeline_path)
+    cell_cfg = section(pl, "cell", CellConfig)
+    op = section(pl, "operator", OperatorConfig)
+    mold_cfg = section(pl, "mold", MoldConfig)
+    mold_path = pl.resolve(mold_cfg.stl)
+    field = sample_mold(mold_path, mold_cfg.position, cell_cfg.hfield_cell)
+    return _Setup(pl, cell_cfg, op, mold_cfg, mold_path, field)
+
+
+def _meta(s: _Setup, stage: int, seed: int, extra: dict) -> dict:
+    return {
+        "source": "sim",
+        "stage": f"demo-record --stage {stage}",
+        "robot": "UR5e (MuJoCo, posedyn_cli.sim)",
+        "seed": seed,
+        "pipeline": str(s.pipeline.path),
+        "mold": {"path": str(s.mold_path), "sha256": _sha256(s.mold_path),
+                 "position": list(s.mold_cfg.position)},
+        "tool_offset": {"tip_along_flange_z": s.cell_cfg.tip},
+        "sample_period": s.cell_cfg.control_period,
+        "cell": asdict(s.cell_cfg),
+        "operator": asdict(s.operator),
+        **extra,
+    }
+
+
+def _rotvec_step(q: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
+    return quat_mul(quat_from_rotvec(omega * dt), q)
+
+
+def stroke_path(stroke: StrokeConfig, s: _Setup) -> np.ndarray:
+    """The smoothed tip path in {B} xy (m); ConfigError if it leaves the mold."""
+    pts = np.asarray(stroke.waypoints, dtype=np.float64) + np.asarray(s.mold_cfg.position)[:2]
+    path = smooth_path(pts)
+    margin = stroke.edge_margin + s.cell_cfg.tip_radius
+    inside = s.field.contains(path, margin)
+    if not inside.all():
+        k = int(np.argmax(~inside))
+        pm = path[k] - np.asarray(s.mold_cfg.position)[:2]
+        raise ConfigError(
+            f"[stroke].waypoints: the stroke leaves the mold at ({pm[0]:.3f}, {pm[1]:.3f}) m "
+            f"in {{M}} (it must stay {margin * 1e3:.0f} mm inside the footprint "
+            f"x {s.field.x[0] - s.mold_cfg.position[0]:.3f}..{s.field.x[-1] - s.mold_cfg.position[0]:.3f}, "
+            f"y {s.field.y[0] - s.mold_cfg.position[1]:.3f}..{s.field.y[-1] - s.mold_cfg.position[1]:.3f})",
+            s.pipeline.path,
+        )
+    return path
+
+
+def record_demo1(pipeline_path: str | Path, output: str | Path, seed: int = 0,
+                 progress: bool | None = None) -> DemoResult:
+    """Record demonstration 1 (see the module docstring) and write it atomically.
+
+    Raises
+    ------
+    ConfigError
+        Bad pipeline table or a stroke that leaves the mold.
+    DataError
+        Unusable mold STL.
+    SimulationError
+        The simulation left its valid range.
+    """
+    s = _setup(pipeline_path)
+    stroke = section(s.pipeline, "stroke", StrokeConfig)
+    adm_p = section(s.pipeline, "control.admittance_a", AdmittanceParams)
+    path = stroke_path(stroke, s)
+    rng = np.random.default_rng(seed)
+    cell = Cell(s.cell_cfg, s.field, seed=seed)
+    tool = cell.tool
+    # tool z down, tool y along the first stroke direction (the reference's convention)
+    d0 = path[min(5, len(path) - 1)] - path[0]
+    y = np.array([d0[0], d0[1], 0.0]) / np.linalg.norm(d0)
+    z = np.array([0.0, 0.0, -1.0])
+    q0 = quat_from_matrix(np.column_stack([np.cross(y, z), y, z]))
+    h0 = float(s.field.height(path[0]))
+    cell.reset(np.array([path[0, 0], path[0, 1], h0 + stroke.start_height]), q0)
+    script = StrokeScript(path, s.field.height, q0, tool.tip - tool.handle, stroke.speed,
+                          stroke.press_force, stroke.settle_time, s.operator, rng)
+    cell.set_hand(Grip(s.operator, script))
+    adm = Admittance6D(adm_p)
+    dt = cell.control_period
+    n_settle = int(round(stroke.settle_time / dt))
+    n_run = int(np.ceil(script.duration / dt)) + 1
+    rows = []
+    with _progress(n_settle + n_run, progress, "demo 1") as bar:
+        for k in range(n_settle + n_run):
+            st = cell.read()
+            w = inner_wrench(st, tool, "B")
+            v = adm.update(w, dt)
+            if k >= n_settle:
+                rows.append((st.t - stroke.settle_time, st.position, st.quaternion,
+                             st.wrench_inner, contact_wrench(st, tool)[2]))
+            cell.command(st.position + v[:3] * dt, _rotvec_step(st.quaternion, v[3:], dt))
+            bar.update()
+    t = np.array([r[0] for r in rows])
+    df = pose_frame(t, np.array([r[1] for r in rows]), np.array([r[2] for r in rows]))
+    wr = np.array([r[3] for r in rows])
+    for i, c in enumerate(("fx", "fy", "fz", "tx", "ty", "tz")):
+        df[c] = wr[:, i]
+    df["contact_fz"] = np.array([r[4] for r in rows])
+    scripted = script.scripted_tip(t)
+    meta = _meta(s, 1, seed, {
+        "stroke": asdict(stroke), "control": {"admittance_a": asdict(adm_p)},
+        "wrench": "S_in reading: external wrench on handle + tool in the S_in frame about "
+                  "its origin, gravity-compensated (operator + contact)",
+        "scripted_tip_xy": scripted.tolist(),
+    })
+    fields = {"contact_fz": {"unit": "N", "frame": "E",
+                             "description": "F_e,z of eq. 7 (> 0 pressing), from S_out"}}
+    out = write_trajectory(output, df, kind="demo", meta=meta, wrench_frame="S_in",
+                           fields=fields)
+    return DemoResult(out, len(df), float(t[-1] - t[0]))
+
+
+def _check_reference_mold(ref_meta: dict, s: _Setup, reference: Path) -> None:
+    mold = ref_meta.get("mold") if isinstance(ref_meta, dict) else None
+    if not isinstance(mold, dict) or "sha256" not in mold:
+        raise DataError("the reference names no mold (posedyn.meta.mold.sha256): make it "
+                        "with 'posedyn normals'", reference)
+    sha = _sha256(s.mold_path)
+    if mold.get("sha256") != sha:
+        raise DataError(
+            f"the reference was made from another mold ({mold.get('path')}, sha256 "
+            f"{str(mold.get('sha256'))[:12]}…) than the pipeline's {s.mold_path} "
+            f"(sha256 {sha[:12]}…)", reference)
+    pos = mold.get("position")
+    if pos is not None and not np.allclose(pos, s.mold_cfg.position, atol=1e-9):
+        raise DataError(
+            f"the reference's mold was placed at {list(pos)}, the pipeline's [mold].position "
+            f"is {list(s.mold_cfg.position)}", reference)
+
+
+def record_demo2(pipeline_path: str | Path, reference: str | Path, output: str | Path,
+                 seed: int = 0, progress: bool | None = None) -> DemoResult:
+    """Record demonstration 2 along ``reference`` (see the module docstring).
+
+    Raises
+    ------
+    ConfigError
+        Bad pipeline table.
+    DataError
+        Unusable reference (wrong kind, another mold) or mold STL.
+    SimulationError
+        The simulation left its valid range.
+    """
+    s = _setup(pipeline_path)
+    cfg = section(s.pipeline, "demo2", Demo2Config)
+    adm_p = section(s.pipeline, "control.admittance_b", Admittance1DParams)
+    reference = Path(reference)
+    ref = read_trajectory(reference, kinds=("reference",), min_rows=2)
+    _check_reference_mold(ref.meta, s, reference)
+    rt = ref.t - ref.t[0]
+    rp = ref.positions
+    rq = ref.quaternions
+    rz = matrix_from_quat(rq)[:, :, 2]
+    duration = float(rt[-1])
+
+    def ref_at(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        u = min(max(t, 0.0), duration)
+        i = int(min(np.searchsorted(rt, u, side="right") - 1, len(rt) - 2))
+        a = (u - rt[i]) / (rt[i + 1] - rt[i])
+        p = (1 - a) * rp[i] + a * rp[i + 1]
+        q = quat_slerp(rq[i], rq[i + 1], a)
+        zz = (1 - a) * rz[i] + a * rz[i + 1]
+        return p, q, zz / np.linalg.norm(zz)
+
+    rng = np.random.default_rng(seed)
+    cell = Cell(s.cell_cfg, s.field, seed=seed)
+    tool = cell.tool
+    dt = cell.control_period
+    t_settle = cfg.settle_time
+    times = np.arange(0.0, t_settle + duration + 2 * dt, dt)
+    push_run = force_profile(cfg.force_knots, duration, times - t_settle, cfg.jitter,
+                             cfg.jitter_frequency, rng)
+    ramp = np.clip(times / max(0.6 * t_settle, 1e-9), 0, 1)
+    push = np.where(times < t_settle, ramp * push_run[np.searchsorted(times, t_settle)],
+                    push_run)
+    script = PushScript(times, push,
+                        lambda t, q: ref_at(t - t_settle)[2])
+    p0, q0, z0 = ref_at(0.0)
+    cell.reset(p0 - cfg.start_gap * z0, q0)
+    cell.set_hand(Grip(s.operator, script))
+    adm = Admittance1D(adm_p)
+    n = int(round((t_settle + duration) / dt)) + 1
+    rows = []
+    with _progress(n, progress, "demo 2") as bar:
+        for _k in range(n):
+            st = cell.read()
+            tr = st.t - t_settle
+            p_r, q_r, z_r = ref_at(tr)
+            f_axis = float(np.dot(inner_wrench(st, tool, "B")[:3], z_r))
+            v = adm.update(f_axis, dt)
+            along = float(np.dot(st.position - p_r, z_r)) + v * dt
+            if tr >= -1e-9:
+                rows.append((tr, st.position, st.quaternion, contact_wrench(st, tool),
+                             script.push(st.t)))
+            p_next, q_next, z_next = ref_at(tr + dt)
+            cell.command(p_next + along * z_next, q_next)
+            bar.update()
+    t = np.array([r[0] for r in rows])
+    df = pose_frame(t, np.array([r[1] for r in rows]), np.array([r[2] for r in rows]))
+    wr = np.array([r[3] for r in rows])
+    for i, c in enumerate(("fx", "fy", "fz", "tx", "ty", "tz")):
+        df[c] = wr[:, i]
+    df["operator_force"] = np.array([r[4] for r in rows])
+    meta = _meta(s, 2, seed, {
+        "demo2": asdict(cfg), "control": {"admittance_b": asdict(adm_p)},
+        "reference_file": str(reference), "reference": ref.meta,
+        "wrench": "contact wrench F_e of eq. 7 in {E} about the tool tip (fz > 0 pressing)",
+    })
+    fields = {"operator_force": {"unit": "N", "frame": "E",
+                                 "description": "the simulated hand's push along tool z"}}
+    out = write_trajectory(output, df, kind="demo", meta=meta, wrench_frame="E", fields=fields)
+    return DemoResult(out, len(df), float(t[-1] - t[0]))
