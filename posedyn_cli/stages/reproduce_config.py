@@ -137,27 +137,24 @@ class InteractionSpec:
     pull_time : float
         Time to move the hand over ``pull`` (smooth start and stop), s.
     hold_time : float
-        Time the hand then holds still, s.
-    release_time : float
-        Time over which the hand lets go (its force fades to zero), s.
+        Time the hand then holds still before it lets go, s.
     """
 
     at: float
     pull: Three
     pull_time: float = 1.0
     hold_time: float = 3.0
-    release_time: float = 0.2
 
     def __post_init__(self) -> None:
         if self.at < 0:
             raise ValueError("at must be >= 0")
-        if self.pull_time <= 0 or self.hold_time < 0 or self.release_time <= 0:
-            raise ValueError("pull_time and release_time must be > 0, hold_time >= 0")
+        if self.pull_time <= 0 or self.hold_time < 0:
+            raise ValueError("pull_time must be > 0 and hold_time >= 0")
 
     @property
     def duration(self) -> float:
         """Total time the hand is on the handle, s."""
-        return self.pull_time + self.hold_time + self.release_time
+        return self.pull_time + self.hold_time
 
 
 @dataclass(frozen=True)

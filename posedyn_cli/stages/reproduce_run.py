@@ -8,6 +8,7 @@ caller writes the run directory.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,7 +39,7 @@ from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.learning.models import MODEL_KINDS, planner_from_model_file
 from posedyn_cli.learning.planner import Planner
 from posedyn_cli.learning.playback import OfflinePlanner
-from posedyn_cli.metrics import MetricSettings, compute_run_metrics
+from posedyn_cli.metrics import DemoPath, MetricSettings, compute_run_metrics
 from posedyn_cli.sim.cell import Cell
 from posedyn_cli.sim.config import CellConfig, OperatorConfig
 from posedyn_cli.sim.setup import mold_field_from_pipeline
@@ -47,7 +48,7 @@ from posedyn_cli.stages.reproduce_config import (
     ReproduceSettings,
     load_reproduce_settings,
 )
-from posedyn_cli.stages.reproduce_hand import ScheduledHand
+from posedyn_cli.stages.reproduce_hand import InteractionScript, make_hand
 
 PLANNERS = ("ds", "dmp", "offline")
 _MODEL_KIND = {"ds": "model-ds", "dmp": "model-dmp"}
@@ -198,7 +199,7 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     duration = float(demo.t[-1] - demo.t[0])
     grab_times = [spec.at * duration + facts.get(f"interaction_{i + 1}_time_shift_s", 0.0)
                   for i, spec in enumerate(specs)]
-    hand = ScheduledHand.from_specs(specs, grab_times, operator_cfg)
+    hand, script = make_hand(specs, grab_times, operator_cfg)
     cell.set_hand(hand if specs else None)
     start_p, start_q = _start_pose(demo, settings.scenario.start_offset)
     try:
@@ -234,8 +235,9 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
         arm.append(cell.link_poses().positions)
         hand_wrench.append(cell.hand_wrench)
     run_df = run_table(log, np.asarray(hand_wrench))
-    events = run_events(log, hand.events(duration_limit=float(run_df["t"].iloc[-1])))
+    events = run_events(log, script.events(until=float(run_df["t"].iloc[-1])))
     metrics = compute_run_metrics(run_df, events, demo, metric_settings)
+    metrics.update(operator_metrics(run_df, script, demo))
     metrics.update(end_state=log.final_subtask, subtask_transitions=len(log.events),
                    control_period_s=float(period),
                    step_time_median_s=float(np.median(run_df["step_time"])),
@@ -243,6 +245,46 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     facts.update(grab_times_s=grab_times, start_offset_m=settings.scenario.start_offset)
     return RunOutcome(run_df, events, metrics, planner_name, log.final_subtask,
                       log.abort_reason, log.wall_time, np.asarray(arm), facts)
+
+
+def operator_metrics(run_df: pd.DataFrame, script: InteractionScript, demo: Trajectory
+                     ) -> dict[str, Any]:
+    """Resume distances per *operator* interaction (the hand's grab and release).
+
+    The supervisor's grab/release events (``interactions`` of
+    :func:`~posedyn_cli.metrics.compute_run_metrics`) can toggle several times while the
+    hand holds the tool: with admittance A's light damping a still hand needs almost no
+    force, so the release rule fires, and the next pull-back re-enters the interaction.
+    Here each scripted interaction counts once: the release point is the tool tip when
+    the hand opens, the recontact point the tip at the first entry into ``execute`` after
+    that; both projected on the demo path. ``resume_distance_m`` = arc at recontact − arc
+    at release (positive forward along the demo; NaN if the run ended first).
+    """
+    t = run_df["t"].to_numpy(float)
+    sub = run_df["subtask"].to_numpy(np.int64)
+    pos = run_df[["x", "y", "z"]].to_numpy(float)
+    arc = DemoPath.from_trajectory(demo).project(pos).arc
+    execute = sub == int(Subtask.EXECUTE)
+    entries = np.flatnonzero(execute & ~np.concatenate([[False], execute[:-1]]))
+    out = []
+    for g in script.grabs:
+        if g.t_grab > t[-1]:
+            break
+        i_rel = min(int(np.searchsorted(t, g.t_release)), len(t) - 1)
+        later = entries[entries > i_rel] if g.t_release <= t[-1] else entries[:0]
+        i_rec = int(later[0]) if later.size else -1
+        out.append({
+            "t_grab_s": g.t_grab, "t_release_s": g.t_release,
+            "t_recontact_s": float(t[i_rec]) if i_rec >= 0 else math.nan,
+            "arc_release_m": float(arc[i_rel]) if g.t_release <= t[-1] else math.nan,
+            "arc_recontact_m": float(arc[i_rec]) if i_rec >= 0 else math.nan,
+        })
+        out[-1]["resume_distance_m"] = out[-1]["arc_recontact_m"] - out[-1]["arc_release_m"]
+    finite = [abs(o["resume_distance_m"]) for o in out if math.isfinite(o["resume_distance_m"])]
+    return {"operator_interactions": out,
+            "operator_resume_distances_m": [o["resume_distance_m"] for o in out],
+            "operator_resume_distance_max_m": max(finite) if finite else math.nan,
+            "operator_resumed": len(finite) == len(out)}
 
 
 def run_table(log: EpisodeLog, hand_wrench: np.ndarray) -> pd.DataFrame:
