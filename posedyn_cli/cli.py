@@ -16,7 +16,7 @@ from posedyn_cli import __version__
 from posedyn_cli.errors import PosedynError
 
 #: Modules of ``posedyn_cli.commands`` that each define a click command named ``command``.
-COMMAND_MODULES = ("normals", "compare", "fit", "plan", "reproduce")
+COMMAND_MODULES = ("normals", "compare", "fit", "plan", "reproduce", "demo_record", "import_rtde")
 
 
 class PosedynGroup(click.Group):

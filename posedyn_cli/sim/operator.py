@@ -4,7 +4,7 @@ A :class:`Grip` turns a :class:`HandScript` (where the hand wants the grip point
 holds the orientation, what force it adds) into the wrench applied to the handle body
 (``xfrc_applied``, {B}, at C0) at every physics step::
 
-    f = K (p* − p) − D v + f_ff          (K, D diagonal in {B}; zero K leaves an axis free)
+    f = K (p* − p) + D (v* − v) + f_ff         (K, D diagonal in {B}; zero K leaves an axis free)
     τ = k_r log(q* ⊗ q⁻¹) − d_r ω
 
 clipped to ``max_force``. Scripts:
@@ -46,6 +46,8 @@ class HandTarget:
         Feed-forward force in {B}, N.
     stiffness_mask : ndarray (3,)
         Per-axis ({B}) factor on the translational stiffness (1 = full, 0 = free axis).
+    velocity : ndarray (3,)
+        Velocity of the target, m/s ({B}): the hand damps relative to its own motion.
     """
 
     engaged: bool
@@ -53,6 +55,7 @@ class HandTarget:
     quaternion: np.ndarray | None = None
     force: np.ndarray = field(default_factory=lambda: np.zeros(3))
     stiffness_mask: np.ndarray = field(default_factory=lambda: np.ones(3))
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
 class HandScript(Protocol):
@@ -95,7 +98,8 @@ class Grip:
         f = np.array(tg.force, dtype=np.float64)
         mask = tg.stiffness_mask
         if tg.position is not None:
-            f += mask * (c.stiffness * (tg.position - position) - c.damping * linear_velocity)
+            f += mask * (c.stiffness * (tg.position - position)
+                         + c.damping * (tg.velocity - linear_velocity))
         f -= (1.0 - mask) * c.axial_damping * linear_velocity
         n = float(np.linalg.norm(f))
         if n > c.max_force:
@@ -219,6 +223,7 @@ class StrokeScript:
         tremor = smooth_noise(rng, tt, config.tremor_amplitude, config.tremor_frequency, 2)
         hxy = xy + tremor
         self._hx, self._hy = hxy[:, 0], hxy[:, 1]
+        self._vx, self._vy = np.gradient(hxy[:, 0], dt), np.gradient(hxy[:, 1], dt)
         self._z = np.asarray(height(xy)) + grip_offset  # the grip sits above the tip
         self._mask = np.array([1.0, 1.0, 0.0])
         self._force = np.array([0.0, 0.0, -self.press])
@@ -232,7 +237,8 @@ class StrokeScript:
         u = t - self.t_start
         p = np.array([np.interp(u, self._t, self._hx), np.interp(u, self._t, self._hy),
                       np.interp(u, self._t, self._z)])
-        return HandTarget(True, p, self.quaternion, self._force, self._mask)
+        v = np.array([np.interp(u, self._t, self._vx), np.interp(u, self._t, self._vy), 0.0])
+        return HandTarget(True, p, self.quaternion, self._force, self._mask, v)
 
 
 class PushScript:

@@ -119,12 +119,14 @@ def stroke_path(stroke: StrokeConfig, s: _Setup) -> np.ndarray:
     inside = s.field.contains(path, margin)
     if not inside.all():
         k = int(np.argmax(~inside))
-        pm = path[k] - np.asarray(s.mold_cfg.position)[:2]
+        mp = np.asarray(s.mold_cfg.position)
+        pm = path[k] - mp[:2]
+        x0, x1 = s.field.x[0] - mp[0], s.field.x[-1] - mp[0]
+        y0, y1 = s.field.y[0] - mp[1], s.field.y[-1] - mp[1]
         raise ConfigError(
             f"[stroke].waypoints: the stroke leaves the mold at ({pm[0]:.3f}, {pm[1]:.3f}) m "
             f"in {{M}} (it must stay {margin * 1e3:.0f} mm inside the footprint "
-            f"x {s.field.x[0] - s.mold_cfg.position[0]:.3f}..{s.field.x[-1] - s.mold_cfg.position[0]:.3f}, "
-            f"y {s.field.y[0] - s.mold_cfg.position[1]:.3f}..{s.field.y[-1] - s.mold_cfg.position[1]:.3f})",
+            f"x {x0:.3f}..{x1:.3f}, y {y0:.3f}..{y1:.3f})",
             s.pipeline.path,
         )
     return path

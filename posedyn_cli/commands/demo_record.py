@@ -1,0 +1,35 @@
+"""``posedyn demo-record``: the kinesthetic demonstrations in the simulated cell."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from posedyn_cli.errors import ConfigError
+from posedyn_cli.stages.demo_record import record_demo1, record_demo2
+
+
+@click.command("demo-record")
+@click.option("--pipeline", type=click.Path(path_type=Path), required=True,
+              help="Pipeline TOML ([mold] [cell] [operator] [stroke] [demo2] "
+                   "[control.admittance_a/b]).")
+@click.option("--stage", type=click.IntRange(1, 2), required=True,
+              help="1: stroke under admittance A; 2: follow the reference, admittance B.")
+@click.option("--reference", type=click.Path(path_type=Path), default=None,
+              help="Reference trajectory from `posedyn normals` (stage 2 only).")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True,
+              help="Output demo Parquet.")
+@click.option("--seed", type=int, default=0, help="Seed of the operator and sensor noise.")
+def command(pipeline: Path, stage: int, reference: Path | None, output: Path,
+            seed: int) -> None:
+    """Record demonstration 1 or 2 in the MuJoCo UR5e cell (source = sim)."""
+    if stage == 1:
+        if reference is not None:
+            raise ConfigError("--reference is for --stage 2 only")
+        res = record_demo1(pipeline, output, seed=seed)
+    else:
+        if reference is None:
+            raise ConfigError("--stage 2 needs --reference (from `posedyn normals`)")
+        res = record_demo2(pipeline, reference, output, seed=seed)
+    click.echo(f"wrote {res.output}: {res.rows} rows, {res.duration:.2f} s")

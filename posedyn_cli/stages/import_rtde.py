@@ -1,0 +1,120 @@
+"""``import-rtde``: a ur_rtde file recording from a real UR e-series → trajectory Parquet.
+
+ur_rtde's ``RTDEReceiveInterface.startFileRecording`` writes a CSV with ``timestamp`` (s)
+and, among others, ``actual_TCP_pose_0..5`` (TCP position in the base frame, m, then the
+TCP orientation as an axis-angle rotation vector, rad) and ``actual_TCP_force_0..5`` (the
+TCP wrench, N and N·m, **in the base frame** {B}, as UR reports it, about the TCP).
+
+The TCP is the one configured on the robot. ``tool_offset`` (x, y, z[, rx, ry, rz] in the
+TCP frame, m / rad) moves it to the tool tip {E} if the robot's TCP was not set there.
+The wrench is written in {B} about the tool tip (field metadata ``frame = "B"``), sign as
+UR reports it: the force the environment exerts on the tool.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from posedyn_cli.errors import ConfigError, DataError
+from posedyn_cli.geometry.quaternion import (
+    make_continuous,
+    quat_from_rotvec,
+    quat_mul,
+    quat_rotate,
+)
+from posedyn_cli.io.trajectory import pose_frame, write_trajectory
+
+POSE_COLUMNS = tuple(f"actual_TCP_pose_{i}" for i in range(6))
+FORCE_COLUMNS = tuple(f"actual_TCP_force_{i}" for i in range(6))
+
+
+@dataclass(frozen=True)
+class ImportResult:
+    """The written file, its row count and duration (s)."""
+
+    output: Path
+    rows: int
+    duration: float
+
+
+def parse_tool_offset(text: str | None) -> np.ndarray:
+    """``"x,y,z[,rx,ry,rz]"`` → array of 6 (m, rad); ConfigError naming --tool-offset."""
+    if text is None or text == "":
+        return np.zeros(6)
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise ConfigError(f"--tool-offset: expected 3 or 6 comma-separated numbers, got "
+                          f"{text!r}") from None
+    if len(vals) not in (3, 6) or not np.all(np.isfinite(vals)):
+        raise ConfigError(f"--tool-offset: expected 3 or 6 finite numbers, got {text!r}")
+    return np.array(vals + [0.0] * (6 - len(vals)))
+
+
+def import_rtde(csv: str | Path, output: str | Path, tool_offset: np.ndarray | None = None,
+                ) -> ImportResult:
+    """Convert a ur_rtde CSV recording to a ``demo`` trajectory file (source = robot).
+
+    Raises
+    ------
+    DataError
+        If the file is missing, is not a CSV, lacks a column, or holds non-finite values
+        or non-increasing timestamps.
+    """
+    csv = Path(csv)
+    if not csv.is_file():
+        raise DataError("no such file", csv)
+    try:
+        df = pd.read_csv(csv, skipinitialspace=True)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+        raise DataError(f"not a ur_rtde CSV recording ({type(exc).__name__})", csv) from None
+    df.columns = [str(c).strip() for c in df.columns]
+    needed = ("timestamp", *POSE_COLUMNS)
+    missing = [c for c in needed if c not in df.columns]
+    if missing:
+        raise DataError(f"missing column(s) {', '.join(missing)} (a ur_rtde file recording "
+                        "has timestamp, actual_TCP_pose_0..5, actual_TCP_force_0..5)", csv)
+    has_force = all(c in df.columns for c in FORCE_COLUMNS)
+    cols = list(needed) + (list(FORCE_COLUMNS) if has_force else [])
+    for c in cols:
+        v = pd.to_numeric(df[c], errors="coerce").to_numpy(np.float64)
+        bad = ~np.isfinite(v)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise DataError(f"column {c!r} has a non-numeric or non-finite value at row {i}", csv)
+        df[c] = v
+    if len(df) < 2:
+        raise DataError(f"has {len(df)} rows, expected at least 2", csv)
+    t = df["timestamp"].to_numpy()
+    if np.any(np.diff(t) <= 0):
+        i = int(np.argmax(np.diff(t) <= 0)) + 1
+        raise DataError(f"column 'timestamp' is not strictly increasing at row {i}", csv)
+    pose = df[list(POSE_COLUMNS)].to_numpy()
+    q_tcp = quat_from_rotvec(pose[:, 3:])
+    off = np.zeros(6) if tool_offset is None else np.asarray(tool_offset, float)
+    pos = pose[:, :3] + quat_rotate(q_tcp, np.broadcast_to(off[:3], (len(t), 3)))
+    q = make_continuous(quat_mul(q_tcp, quat_from_rotvec(off[3:])))
+    out = pose_frame(t - t[0], pos, q)
+    if has_force:
+        w = df[list(FORCE_COLUMNS)].to_numpy()
+        lever = pos - pose[:, :3]  # TCP → tip, {B}
+        out["fx"], out["fy"], out["fz"] = w[:, 0], w[:, 1], w[:, 2]
+        tau = w[:, 3:] - np.cross(lever, w[:, :3])  # torque about the tip
+        out["tx"], out["ty"], out["tz"] = tau[:, 0], tau[:, 1], tau[:, 2]
+    meta = {
+        "source": "robot",
+        "robot": "UR e-series (ur_rtde file recording)",
+        "stage": "import-rtde",
+        "input": str(csv),
+        "tool_offset": off.tolist(),
+        "start_timestamp": float(t[0]),
+        "wrench": ("actual_TCP_force in {B} (UR's convention), moved to the tool tip"
+                   if has_force else "none in the recording"),
+    }
+    path = write_trajectory(output, out, kind="demo", meta=meta,
+                            wrench_frame="B" if has_force else None)
+    return ImportResult(path, len(out), float(t[-1] - t[0]))
