@@ -126,6 +126,7 @@ def _tool_xml(cfg: CellConfig) -> str:
         f'stiffness="{cfg.pad_stiffness:.12g}" damping="{cfg.pad_damping:.12g}"/>'
         f'<inertial pos="0 0 0" mass="{cfg.pad_mass:.12g}" diaginertia="1e-5 1e-5 1e-5"/>'
         f'<geom name="tip" type="sphere" size="{r:.12g}" contype="1" conaffinity="1" '
+        f'friction="{cfg.friction:.12g} 0.005 0.0001" '
         'condim="3" rgba="0.9 0.1 0.1 1"/>'
         "</body></body></body>"
     )
