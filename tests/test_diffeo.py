@@ -56,8 +56,8 @@ def test_jacobian_positive_and_matches_finite_differences(fitted) -> None:
     grid = np.stack(np.meshgrid(*g, indexing="ij"), -1).reshape(-1, 3)
     pts = np.concatenate([grid, src, src + 1e-3])
     assert np.linalg.det(h.jacobian(pts)).min() > 0.0
-    x = src[::37] + 1e-4
-    eps = 1e-7
+    x = src[5:-5:37] + 1e-4  # away from the ultra-narrow pinning bumps at both ends
+    eps = 1e-8
     fd = np.stack(
         [(h.forward(x + eps * e) - h.forward(x - eps * e)) / (2 * eps) for e in np.eye(3)], -1
     )

@@ -65,8 +65,13 @@ def command(
         command=_command_line(click.get_current_context()),
     )
     what = "matching" if res.method == "ds" else "reproduction"
+    extra = []
+    if res.force_time:
+        extra.append(f"force smoothing {res.force_time * 1e3:.1f} ms")
+    if res.jit_time:
+        extra.append(f"JIT compile/cache load {res.jit_time * 1e3:.0f} ms")
     click.echo(f"fit {res.method}: {res.n_samples} samples in {res.fit_time * 1e3:.1f} ms"
-               + (f" (+ force smoothing {res.force_time * 1e3:.1f} ms)" if res.force_time else ""))
+               + (f" (+ {', '.join(extra)})" if extra else ""))
     click.echo(
         f"{what} error: position RMS {res.position_error * 1e3:.3f} mm "
         f"(max {res.position_max * 1e3:.3f} mm), orientation RMS "

@@ -22,7 +22,7 @@ Points are scaled to unit size (divided by ``scale``, the largest norm of the so
 target points) before fitting; :class:`Diffeomorphism` applies the scale on the way in and
 out, so all its public methods take and return physical units (m).
 
-The hot loops are numba-compiled with ``cache=True`` (see :mod:`posedyn_cli.learning.jit`).
+The hot loops are numba-compiled with ``cache=True`` (see :mod:`posedyn_cli.learning.diffeo_jit`).
 """
 
 from __future__ import annotations
@@ -33,13 +33,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import njit
+
+from posedyn_cli.learning.diffeo_jit import njit_cached
 
 #: The diffeomorphism bound on ``ρ‖v‖`` (Perrin & Schlehuber-Caissier, 2016).
 RHO_V_BOUND = math.exp(0.5) / math.sqrt(2.0)
 
 
-@njit(cache=True)
+@njit_cached
 def _objective(rho: float, d2: np.ndarray, ev: np.ndarray, vn2: float) -> float:
     # Σ‖e_i − k_i v‖² − Σ‖e_i‖² = Σ k_i (k_i ‖v‖² − 2 e_i·v)
     r2 = rho * rho
@@ -52,7 +53,7 @@ def _objective(rho: float, d2: np.ndarray, ev: np.ndarray, vn2: float) -> float:
     return acc
 
 
-@njit(cache=True)
+@njit_cached
 def _search_rho(
     d2: np.ndarray, ev: np.ndarray, vn2: float, rho_max: float, n_scan: int, n_golden: int
 ) -> float:
@@ -93,7 +94,7 @@ def _search_rho(
     return min(math.exp(x_best), rho_max)
 
 
-@njit(cache=True)
+@njit_cached
 def _apply_map(z: np.ndarray, c: np.ndarray, v: np.ndarray, rho: float) -> None:
     r2 = rho * rho
     for i in range(z.shape[0]):
@@ -108,7 +109,7 @@ def _apply_map(z: np.ndarray, c: np.ndarray, v: np.ndarray, rho: float) -> None:
             z[i, 2] += k * v[2]
 
 
-@njit(cache=True)
+@njit_cached
 def _fit_kernel(
     src: np.ndarray,
     tgt: np.ndarray,
@@ -181,7 +182,7 @@ def _fit_kernel(
     return centers[:m], vectors[:m], rhos[:m], z
 
 
-@njit(cache=True)
+@njit_cached
 def forward_point(
     x: np.ndarray, centers: np.ndarray, vectors: np.ndarray, rhos: np.ndarray, out: np.ndarray
 ) -> None:
@@ -204,7 +205,7 @@ def forward_point(
     out[2] = y2
 
 
-@njit(cache=True)
+@njit_cached
 def jacobian_point(
     x: np.ndarray, centers: np.ndarray, vectors: np.ndarray, rhos: np.ndarray, jac: np.ndarray
 ) -> None:
@@ -237,7 +238,7 @@ def jacobian_point(
             y[s] += k * vectors[j, s]
 
 
-@njit(cache=True)
+@njit_cached
 def inverse_point(
     y: np.ndarray,
     centers: np.ndarray,
@@ -304,7 +305,7 @@ def inverse_point(
     return iters
 
 
-@njit(cache=True)
+@njit_cached
 def _forward_many(x, centers, vectors, rhos):
     out = np.empty_like(x)
     for i in range(x.shape[0]):
@@ -312,7 +313,7 @@ def _forward_many(x, centers, vectors, rhos):
     return out
 
 
-@njit(cache=True)
+@njit_cached
 def _inverse_many(y, centers, vectors, rhos):
     out = np.empty_like(y)
     lam = np.zeros(rhos.shape[0])
@@ -321,7 +322,7 @@ def _inverse_many(y, centers, vectors, rhos):
     return out
 
 
-@njit(cache=True)
+@njit_cached
 def _jacobian_many(x, centers, vectors, rhos):
     out = np.empty((x.shape[0], 3, 3))
     for i in range(x.shape[0]):
@@ -352,8 +353,8 @@ class FitSettings:
     n_maps: int = 300
     beta: float = 0.5
     rho_fraction: float = 0.9
-    n_scan: int = 12
-    n_golden: int = 20
+    n_scan: int = 10
+    n_golden: int = 12
     tolerance: float = 1e-5
 
     def __post_init__(self) -> None:

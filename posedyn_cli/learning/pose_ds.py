@@ -23,11 +23,17 @@ rollouts; as a function of the projected parameter, g1 is constant across the li
 is what the orientation DS needs (the reference orientation of the nearest demo sample).
 
 Latent DS (eqs. 11–12): ``ẋ = γ1(x) P x`` with ``P = R diag(−1, −a, −a) Rᵀ``, the first
-column of R along the start direction ``x_A,1`` (off-line points are pulled onto the line
-``a`` times faster than they progress along it), and ``γ1 = v0 / ‖P x‖`` giving the constant
-latent speed ``v0 = ‖x_A,1‖ / ((N−1) Δt)`` (physical time, the demo's own mean Δt; with N
-instead of N−1 the rollout slips one sample) until within one sample spacing
-``‖x_A,1‖/(N−1)`` of the origin, then ``γ1 = 1/Δt``. Orientation: ``ω = β log(q ⊗ g2(x)⁻¹) + ω_r``
+column of R along the start direction ``x_A,1``, and ``γ1(x) = v0 / ‖x‖``, the paper's eq. 12
+read as ``‖x_1‖ / ((N−1) Δt ‖x‖)``: on the line the latent speed is the constant
+``v0 = ‖x_A,1‖ / ((N−1) Δt)`` (physical time, the demo's own mean Δt; with N instead of N−1
+the rollout slips one sample), until within one sample spacing ``‖x_A,1‖/(N−1)`` of the
+origin, then ``γ1 = 1/Δt``. Off the line the perpendicular part decays ``a`` times faster
+than the remaining distance along it (the path is exactly ``w ∝ s^a``, which the step keeps
+for any period). Measured on the synthetic demos of the tests, 20 starts ±0.1 m/±45°,
+largest path error in the second half of the rollout: ``a = 6`` 3.2–5.9 mm, ``a = 20``
+0.14–0.15 mm; with ``γ1 = v0/‖P x‖`` (constant latent speed everywhere) and ``a = 6``,
+8.8–16.5 mm, and a 5 cm push on a slow demo took > 5 s to undo. Hence ``a = 20`` and
+``γ1 = v0/‖x‖``. Orientation: ``ω = β log(q ⊗ g2(x)⁻¹) + ω_r``
 with ``β < 0`` (1/s; here ``log`` is the rotation vector so the error decays as ``e^{βt}``)
 and γ2 = 1; the step is discretised exactly (error shrunk by ``e^{β dt}``, rebuilt on
 ``g2(x_new)``), which is the feed-forward ``ω_r`` of the paper in discrete form: along the
@@ -99,7 +105,7 @@ class PoseDSSettings:
     beta : float
         Orientation gain β < 0, 1/s (error decays as ``e^{βt}``).
     p_ratio : float
-        a ≥ 1 in ``P = R diag(−1, −a, −a) Rᵀ``.
+        a ≥ 1 in ``P = R diag(−1, −a, −a) Rᵀ`` (see the module docstring for the choice).
     force_lam : float or None
         Smoothing parameter of the force spline (None: by GCV).
     """

@@ -13,9 +13,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from posedyn_cli.learning.diffeo import forward_point, inverse_point
+from posedyn_cli.learning.diffeo_jit import njit_cached
 
 #: Layout of the kernel's output vector.
 OUT_V = slice(0, 3)
@@ -29,7 +29,7 @@ OUT_CAPPED = 21
 OUT_SIZE = 22
 
 
-@njit(cache=True)
+@njit_cached
 def qmul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """Hamilton product ``a ⊗ b`` into ``out``."""
     w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
@@ -42,7 +42,7 @@ def qmul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     out[3] = z
 
 
-@njit(cache=True)
+@njit_cached
 def qconj(a: np.ndarray, out: np.ndarray) -> None:
     """Conjugate (inverse of a unit quaternion) into ``out``."""
     out[0] = a[0]
@@ -51,7 +51,7 @@ def qconj(a: np.ndarray, out: np.ndarray) -> None:
     out[3] = -a[3]
 
 
-@njit(cache=True)
+@njit_cached
 def q_from_rotvec(r0: float, r1: float, r2: float, out: np.ndarray) -> None:
     """Unit quaternion of the rotation vector ``(r0, r1, r2)`` (rad) into ``out``."""
     th = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
@@ -63,7 +63,7 @@ def q_from_rotvec(r0: float, r1: float, r2: float, out: np.ndarray) -> None:
     out[3] = r2 * f
 
 
-@njit(cache=True)
+@njit_cached
 def rotvec_of(q: np.ndarray, out: np.ndarray) -> None:
     """Rotation vector (rad) of the shortest rotation equal to ``q`` into ``out`` (3)."""
     s = 1.0 if q[0] >= 0.0 else -1.0
@@ -75,7 +75,7 @@ def rotvec_of(q: np.ndarray, out: np.ndarray) -> None:
     out[2] = s * q[3] * f
 
 
-@njit(cache=True)
+@njit_cached
 def g1_rotvec(t: float, coef: np.ndarray, out: np.ndarray) -> None:
     """Evaluate the g1 spline (rotation vector, rad) at latent line parameter ``t`` in [0, 1].
 
@@ -94,7 +94,7 @@ def g1_rotvec(t: float, coef: np.ndarray, out: np.ndarray) -> None:
         out[k] = ((coef[0, i, k] * du + coef[1, i, k]) * du + coef[2, i, k]) * du + coef[3, i, k]
 
 
-@njit(cache=True)
+@njit_cached
 def step_kernel(
     pos: np.ndarray,
     quat: np.ndarray,

@@ -19,6 +19,7 @@ from posedyn_cli import __version__
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.learning.diffeo import FitSettings
+from posedyn_cli.learning.diffeo_jit import warm_up
 from posedyn_cli.learning.pose_ds import (
     DEFAULT_MAX_ANGULAR_SPEED,
     DEFAULT_MAX_LINEAR_SPEED,
@@ -61,6 +62,8 @@ class FitResult:
         Its maximum, rad.
     n_samples : int
         Demo samples.
+    jit_time : float
+        Compiling (or loading from numba's cache) the DS kernels before the fit, s.
     details : dict
         Method-specific statistics.
     """
@@ -74,6 +77,7 @@ class FitResult:
     orientation_error: float
     orientation_max: float
     n_samples: int
+    jit_time: float
     details: dict[str, Any]
 
 
@@ -174,6 +178,7 @@ def run_fit(
     except ValueError as exc:
         raise ConfigError(f"fit settings: {exc}") from None
     force = normal_force(demo, demo_path)
+    jit_time = warm_up()
     model = fit_pose_ds(demo.t, demo.positions, demo.quaternions, None, settings)
     force_time = 0.0
     if force is not None:
@@ -195,6 +200,7 @@ def run_fit(
         orientation_error=math.radians(float(s["orientation_rms_deg"])),
         orientation_max=math.radians(float(s["orientation_max_deg"])),
         n_samples=len(demo),
+        jit_time=jit_time,
         details=dict(s),
     )
 
@@ -223,5 +229,6 @@ def _fit_dmp(
         orientation_error=math.radians(float(s.get("rmse_orientation_deg", float("nan")))),
         orientation_max=math.radians(float(s.get("max_orientation_deg", float("nan")))),
         n_samples=len(demo),
+        jit_time=0.0,
         details=s,
     )
