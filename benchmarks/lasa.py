@@ -14,8 +14,8 @@ total (mean over the shapes):
   triangles, mm²;
 - vRMSE: RMSE of the velocity difference at equal sample indices (both by central
   differences over the sample times), mm/s;
-- fit time (demo 1, best of 3, after one warm-up fit for the JIT), ms; and the median time of one
-  online step, µs.
+- fit time (demo 1, best of 3, after one warm-up fit for the JIT), ms; and the time of one
+  online step (the mean over a rollout, the median over the 7 rollouts), µs.
 
 The DS is the project's pose DS (``posedyn_cli.learning.pose_ds``: the position map h1 by
 iterative diffeomorphic matching, the latent linear DS) used position-only: the 2-D shape
@@ -33,20 +33,27 @@ Run: ``.venv/bin/python benchmarks/lasa.py [--shapes Angle GShape ...] [--out la
 
 from __future__ import annotations
 
-import argparse
-import importlib.util
-import sys
-import time
-from dataclasses import dataclass
-from pathlib import Path
+import os
 
-import numpy as np
-from movement_primitives.dmp import DMP
-from scipy.io import loadmat
+# One BLAS thread, set before numpy loads: on a busy 2-core machine OpenBLAS threads made
+# the DMP fit (a pseudo-inverse) up to 15x slower (7 ms -> 125 ms).
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from posedyn_cli.io.atomic import atomic_path
-from posedyn_cli.learning.dmp import fit_position_dmp, rollout_position_dmp
-from posedyn_cli.learning.pose_ds import PoseDSModel, PoseDSSettings, fit_pose_ds
+import argparse  # noqa: E402
+import importlib.util  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from dataclasses import dataclass  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+from movement_primitives.dmp import DMP  # noqa: E402
+from scipy.io import loadmat  # noqa: E402
+
+from posedyn_cli.io.atomic import atomic_path  # noqa: E402
+from posedyn_cli.learning.dmp import fit_position_dmp, rollout_position_dmp  # noqa: E402
+from posedyn_cli.learning.pose_ds import PoseDSModel, PoseDSSettings, fit_pose_ds  # noqa: E402
 
 MM = 1e-3
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
@@ -129,24 +136,20 @@ def fit_ds(demo: Demo) -> PoseDSModel:
     return fit_pose_ds(demo.t, embed(demo.pos), quats, settings=PoseDSSettings())
 
 
-def rollout_ds(
-    model: PoseDSModel, start_mm: np.ndarray, t: np.ndarray
-) -> tuple[np.ndarray, list[float]]:
-    """Kinematic closed-loop rollout of the DS at the sample times ``t``; positions in mm."""
+def rollout_ds(model: PoseDSModel, start_mm: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, float]:
+    """Kinematic closed-loop DS rollout at the sample times ``t`` (mm), mean step time (s)."""
     planner = model.planner(max_linear_speed=1e3, max_angular_speed=1e3)
     p = embed(start_mm[None, :])[0]
     q = IDENTITY.copy()
     planner.reset(p, q)
     out = np.empty((len(t), 2))
     out[0] = start_mm
-    step_times = []
+    tic = time.perf_counter()
     for k in range(1, len(t)):
-        tic = time.perf_counter()
         s = planner.step(p, q, float(t[k] - t[k - 1]))
-        step_times.append(time.perf_counter() - tic)
         p, q = s.position, s.quaternion
         out[k] = p[:2] / MM
-    return out, step_times
+    return out, (time.perf_counter() - tic) / max(len(t) - 1, 1)
 
 
 def rollout_dmp(dmp: DMP, start_mm: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, float]:
@@ -191,7 +194,7 @@ def run_shape(folder: Path, name: str) -> ShapeResult:
     own_rmse: dict[str, float] = {}
     for i, demo in enumerate(demos):
         rep_ds, st = rollout_ds(ds, demo.pos[0], demo.t)
-        ds_steps += st
+        ds_steps.append(st)
         rep_dmp, st_dmp = rollout_dmp(dmp, demo.pos[0], demo.t)
         dmp_steps.append(st_dmp)
         for method, rep in (("ds", rep_ds), ("dmp", rep_dmp)):
