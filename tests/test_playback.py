@@ -112,6 +112,14 @@ def test_without_wrench_there_is_no_desired_force() -> None:
         planner.desired_force(1.0)
 
 
+def test_wrench_must_be_the_contact_wrench_in_the_tool_frame(demo: Trajectory) -> None:
+    inner = Trajectory(demo.data, kind="demo", fields={"fx": {"frame": "S_in"}})
+    with pytest.raises(DataError, match="frame 'S_in', expected the contact wrench in"):
+        OfflinePlanner.from_demo(inner)
+    tool = Trajectory(demo.data, kind="demo", fields={"fx": {"frame": "E"}})
+    assert OfflinePlanner.from_demo(tool).force is not None
+
+
 def test_bad_inputs(demo: Trajectory) -> None:
     with pytest.raises(DataError, match="at least 2"):
         OfflinePlanner(demo.t[:1], demo.positions[:1], demo.quaternions[:1])

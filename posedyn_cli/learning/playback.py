@@ -49,9 +49,20 @@ def demo_force_profile(demo: Trajectory, lam: float | None = None) -> ForceProfi
         ``demo-record`` writes it).
     lam : float, optional
         Smoothing parameter of the cubic smoothing spline (``None``: chosen by GCV).
+
+    Raises
+    ------
+    DataError
+        If the wrench columns are declared in a frame other than {E}.
     """
     if not demo.has_wrench:
         return None
+    frame = demo.wrench_frame
+    if frame not in (None, "E"):
+        raise DataError(
+            f"columns fx..tz are in frame {frame!r}, expected the contact wrench in {{E}} "
+            "(frame 'E')"
+        )
     return ForceProfile.fit(demo.t, demo.wrench[:, 2], lam=lam)
 
 
