@@ -84,6 +84,14 @@ def test_plan_dmp_model(files, tmp_path) -> None:
     assert len(plan) > 10
 
 
+def test_ds_only_options_on_a_dmp_model(files, tmp_path) -> None:
+    out = tmp_path / "plan.parquet"
+    res = run(["plan", files["dmp"], "-o", out, "--max-linear-speed", "0.05"])
+    assert res.exit_code == 2, res.output
+    assert "planner option not accepted by a model-dmp model" in res.output
+    assert not out.exists()
+
+
 def test_load_planner_dispatches_on_kind(files) -> None:
     assert isinstance(load_planner(files["ds"], max_linear_speed=0.05), PoseDSPlanner)
     dmp = load_planner(files["dmp"])
