@@ -265,17 +265,17 @@ class Cell:
         qd_ref = dq / self.control_period
         n = self._n
         ff = self._lead * qd_ref
-        hand = self._hand
         for k in range(n):
             d.ctrl[:] = q0 + dq * ((k + 1) / n) + ff
-            if hand is None:
-                mujoco.mj_step(m, d)
-                continue
-            mujoco.mj_step1(m, d)
-            self._apply_hand(hand)
-            mujoco.mj_step2(m, d)
+            mujoco.mj_step(m, d)
         self._q_ref = q1.copy()
         mujoco.mj_forward(m, d)
+        if self._hand is not None:
+            # The hand's wrench is evaluated once per control period, on the state the
+            # controllers are about to read, and held on the handle through the next period.
+            # The arm is position-servoed, so the wrench moves it only through the
+            # controllers; its direct effect on the joints is micrometres.
+            self._apply_hand(self._hand)
         self._check()
         self._state = self._measure()
 

@@ -242,33 +242,32 @@ class StrokeScript:
 
 
 class PushScript:
-    """Demonstration 2: push along a (moving) axis with a force profile; no positioning.
+    """Demonstration 2: push along the tool z axis with a force profile; no positioning.
 
     Parameters
     ----------
     times : ndarray
         Times of the force samples, s.
     forces : ndarray
-        Pressing force at those times, N (> 0 pushes along ``axis``).
-    axis : callable
-        ``axis(t, quaternion) -> (3,)`` unit push direction in {B} (the tool z axis).
-    config : OperatorConfig
-        Rotational stiffness is not used: orientation is the robot's business here.
+        Pressing force at those times, N (> 0 pushes along the tool's +z, into the mold).
     """
 
-    def __init__(self, times: np.ndarray, forces: np.ndarray, axis) -> None:
+    def __init__(self, times: np.ndarray, forces: np.ndarray) -> None:
         self._t = np.asarray(times, dtype=np.float64)
         self._f = np.asarray(forces, dtype=np.float64)
-        self._axis = axis
 
     def push(self, t: float) -> float:
         """The scripted push at time ``t``, N."""
         return float(np.interp(t, self._t, self._f))
 
     def target(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> HandTarget:
-        """The hand target at time ``t``: force only, every axis free."""
-        a = self._axis(t, quaternion)
-        return HandTarget(True, None, None, self.push(t) * a, np.zeros(3))
+        """The hand target at time ``t``: force along the tool z axis, every axis free."""
+        w, x, y, z = quaternion
+        axis = np.array([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)])
+        return HandTarget(True, None, None, self.push(t) * axis, _FREE)
+
+
+_FREE = np.zeros(3)
 
 
 def force_profile(knots: list[tuple[float, float]], duration: float, times: np.ndarray,

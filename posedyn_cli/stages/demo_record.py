@@ -20,6 +20,7 @@ Both start with an unrecorded settle (landing on the mold), are sampled once per
 from __future__ import annotations
 
 import hashlib
+import math
 import sys
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -36,13 +37,7 @@ from posedyn_cli.control.admittance import (
 from posedyn_cli.control.sensing import contact_wrench, inner_wrench
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.mold import MoldConfig
-from posedyn_cli.geometry.quaternion import (
-    matrix_from_quat,
-    quat_from_matrix,
-    quat_from_rotvec,
-    quat_mul,
-    quat_slerp,
-)
+from posedyn_cli.geometry.quaternion import matrix_from_quat, quat_from_matrix
 from posedyn_cli.io.trajectory import pose_frame, read_trajectory, write_trajectory
 from posedyn_cli.sim.cell import Cell
 from posedyn_cli.sim.config import CellConfig, Demo2Config, OperatorConfig, StrokeConfig
@@ -108,7 +103,28 @@ def _meta(s: _Setup, stage: int, seed: int, extra: dict) -> dict:
 
 
 def _rotvec_step(q: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
-    return quat_mul(quat_from_rotvec(omega * dt), q)
+    """``exp(ω dt) ⊗ q``: rotate ``q`` by the angular velocity ω ({B}, rad/s) for ``dt``."""
+    r = omega * dt
+    ang = math.sqrt(float(r @ r))
+    if ang < 1e-12:
+        return q.copy()
+    s_ = math.sin(0.5 * ang) / ang
+    a = np.array([math.cos(0.5 * ang), r[0] * s_, r[1] * s_, r[2] * s_])
+    out = np.array([
+        a[0] * q[0] - a[1] * q[1] - a[2] * q[2] - a[3] * q[3],
+        a[0] * q[1] + a[1] * q[0] + a[2] * q[3] - a[3] * q[2],
+        a[0] * q[2] - a[1] * q[3] + a[2] * q[0] + a[3] * q[1],
+        a[0] * q[3] + a[1] * q[2] - a[2] * q[1] + a[3] * q[0],
+    ])
+    return out / math.sqrt(float(out @ out))
+
+
+def _nlerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
+    """Normalised linear interpolation of neighbouring unit quaternions (≈ slerp for the
+    sub-degree steps between reference samples; exact at a = 0 and 1)."""
+    q1 = q1 if float(q0 @ q1) >= 0 else -q1
+    q = (1 - a) * q0 + a * q1
+    return q / math.sqrt(float(q @ q))
 
 
 def stroke_path(stroke: StrokeConfig, s: _Setup) -> np.ndarray:
@@ -245,7 +261,7 @@ def record_demo2(pipeline_path: str | Path, reference: str | Path, output: str |
         i = int(min(np.searchsorted(rt, u, side="right") - 1, len(rt) - 2))
         a = (u - rt[i]) / (rt[i + 1] - rt[i])
         p = (1 - a) * rp[i] + a * rp[i + 1]
-        q = quat_slerp(rq[i], rq[i + 1], a)
+        q = _nlerp(rq[i], rq[i + 1], a)
         zz = (1 - a) * rz[i] + a * rz[i + 1]
         return p, q, zz / np.linalg.norm(zz)
 
@@ -260,8 +276,7 @@ def record_demo2(pipeline_path: str | Path, reference: str | Path, output: str |
     ramp = np.clip(times / max(0.6 * t_settle, 1e-9), 0, 1)
     push = np.where(times < t_settle, ramp * push_run[np.searchsorted(times, t_settle)],
                     push_run)
-    script = PushScript(times, push,
-                        lambda t, q: ref_at(t - t_settle)[2])
+    script = PushScript(times, push)
     p0, q0, z0 = ref_at(0.0)
     cell.reset(p0 - cfg.start_gap * z0, q0)
     cell.set_hand(Grip(s.operator, script))
