@@ -110,3 +110,16 @@ def test_operator_wrench_and_contact_force_signs() -> None:
     assert np.allclose(op[3:], np.cross(lever, [3.0, 0.0, 0.0]))
     fe = contact_wrench(state, TOOL)
     assert fe[2] == pytest.approx(5000.0 * 0.002)
+
+
+def test_fast_sensor_transform_matches_eqs_2_and_7() -> None:
+    from posedyn_cli.control.sensing import inner_wrench
+    from posedyn_cli.geometry.wrench import transform_wrench
+
+    robot = FakeRobot([0.1, 0.0, -0.002], quaternion=quat_from_rotvec([2.9, 0.3, 0.1]),
+                      operator=lambda t, p: np.array([1.0, -2.0, 3.0]))
+    state = robot.read()
+    r = matrix_from_quat(state.quaternion)
+    lever = r @ np.array([0.0, 0.0, TOOL.inner_sensor - TOOL.tip])
+    expected = transform_wrench(state.wrench_inner, r, lever)
+    assert np.allclose(inner_wrench(state, TOOL, "B"), expected, atol=1e-12)

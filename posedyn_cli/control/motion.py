@@ -15,6 +15,7 @@ Both controllers run the same way whatever the planner (DS, DMP, offline playbac
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,7 +23,6 @@ import numpy as np
 from posedyn_cli.control.admittance import Admittance6D, AdmittanceParams
 from posedyn_cli.control.force_admittance import AdmittanceC, AdmittanceCParams
 from posedyn_cli.control.sensing import rotation_matrix
-from posedyn_cli.geometry.quaternion import quat_exp, quat_mul, quat_normalize
 from posedyn_cli.learning.planner import PlannerStep
 
 
@@ -99,9 +99,19 @@ def integrate_pose(
         Period, s.
     """
     p = np.asarray(position, float) + dt * np.asarray(linear, float)
-    dq = quat_exp(0.5 * dt * np.asarray(angular, float))
-    q = quat_normalize(quat_mul(dq, np.asarray(quaternion, float)))
-    return p, q
+    # exp(ω dt / 2) ⊗ q, written out for one pose (this runs every control period)
+    wx, wy, wz = (0.5 * dt * float(v) for v in angular)
+    half = math.sqrt(wx * wx + wy * wy + wz * wz)
+    k = math.sin(half) / half if half > 1e-12 else 1.0 - half * half / 6.0
+    a0, a1, a2, a3 = math.cos(half), k * wx, k * wy, k * wz
+    b0, b1, b2, b3 = (float(v) for v in quaternion)
+    q = np.array([
+        a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+        a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+        a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+        a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
+    ])
+    return p, q / math.sqrt(float(q @ q))
 
 
 @dataclass

@@ -16,7 +16,6 @@ from __future__ import annotations
 import numpy as np
 
 from posedyn_cli.control.robot import RobotState, ToolGeometry
-from posedyn_cli.geometry.wrench import transform_wrench
 
 
 def rotation_matrix(q: np.ndarray) -> np.ndarray:
@@ -29,9 +28,24 @@ def rotation_matrix(q: np.ndarray) -> np.ndarray:
     ])
 
 
-def _about_tip(wrench: np.ndarray, origin: float, tip: float, rotation: np.ndarray) -> np.ndarray:
-    offset_tool = np.array([0.0, 0.0, origin - tip])
-    return transform_wrench(wrench, rotation, rotation @ offset_tool)
+def _about_tip(wrench: np.ndarray, origin: float, tip: float,
+               rotation: np.ndarray | None) -> np.ndarray:
+    """Move a reading from its sensor origin to the tip (eqs. 2/7) and rotate it by ``rotation``.
+
+    The sensor origin sits at ``origin − tip`` along the tool z axis from the tip, so in
+    tool axes the lever is ``[0, 0, d]`` and ``τ_tip = τ + [0, 0, d] × f``; written out
+    (no ``np.cross``: this runs every control period).
+    """
+    d = origin - tip
+    f0, f1, f2 = float(wrench[0]), float(wrench[1]), float(wrench[2])
+    tool = np.array([f0, f1, f2, float(wrench[3]) - d * f1, float(wrench[4]) + d * f0,
+                     float(wrench[5])])
+    if rotation is None:
+        return tool
+    out = np.empty(6)
+    out[:3] = rotation @ tool[:3]
+    out[3:] = rotation @ tool[3:]
+    return out
 
 
 def operator_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> np.ndarray:
@@ -55,7 +69,7 @@ def operator_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> 
     if frame == "B":
         rot = rotation_matrix(state.quaternion)
     elif frame == "E":
-        rot = np.eye(3)
+        rot = None
     else:
         raise ValueError(f"frame must be 'B' or 'E', got {frame!r}")
     w_in = _about_tip(np.asarray(state.wrench_inner, float), tool.inner_sensor, tool.tip, rot)
@@ -67,7 +81,7 @@ def inner_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> np.
     """The S_in reading alone about the tool tip (operator + contact), in {B} or {E} axes."""
     if frame not in ("B", "E"):
         raise ValueError(f"frame must be 'B' or 'E', got {frame!r}")
-    rot = rotation_matrix(state.quaternion) if frame == "B" else np.eye(3)
+    rot = rotation_matrix(state.quaternion) if frame == "B" else None
     return _about_tip(np.asarray(state.wrench_inner, float), tool.inner_sensor, tool.tip, rot)
 
 
@@ -76,5 +90,4 @@ def contact_wrench(state: RobotState, tool: ToolGeometry) -> np.ndarray:
 
     ``F_e[2] > 0`` when the tool presses on the surface along +z_E.
     """
-    return -_about_tip(np.asarray(state.wrench_outer, float), tool.outer_sensor, tool.tip,
-                       np.eye(3))
+    return -_about_tip(np.asarray(state.wrench_outer, float), tool.outer_sensor, tool.tip, None)

@@ -166,6 +166,9 @@ class ScenarioConfig:
     start_offset : float
         Start this far back from the demo's first pose along the tool axis (−z_E), m;
         0 starts in contact at the demo start (subtask 2), > 0 in free space (subtask 1).
+    settle_time : float
+        Time the arm holds the start pose before the run starts (not recorded), s: a
+        real arm would be at rest there, in contact or not.
     interactions : list of InteractionSpec
         The operator's interactions (``[[scenarios.<name>.interactions]]``), in time order.
     description : str
@@ -173,12 +176,15 @@ class ScenarioConfig:
     """
 
     start_offset: float = 0.0
+    settle_time: float = 0.5
     interactions: list[InteractionSpec] = field(default_factory=list)
     description: str = ""
 
     def __post_init__(self) -> None:
         if self.start_offset < 0:
             raise ValueError("start_offset must be >= 0")
+        if self.settle_time < 0:
+            raise ValueError("settle_time must be >= 0")
         ats = [i.at for i in self.interactions]
         if any(b <= a for a, b in zip(ats, ats[1:], strict=False)):
             raise ValueError("interactions must be in increasing order of 'at'")

@@ -202,8 +202,12 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     hand, script = make_hand(specs, grab_times, operator_cfg)
     cell.set_hand(hand if specs else None)
     start_p, start_q = _start_pose(demo, settings.scenario.start_offset)
+    n_settle = int(round(settings.scenario.settle_time / float(period)))
     try:
-        cell.reset(start_p, start_q)
+        # the settle ends at simulation time 0, where the run (and the hand's clock) starts
+        cell.reset(start_p, start_q, time=-n_settle * float(period))
+        for _ in range(n_settle):
+            cell.command(start_p, start_q)
     except SimulationError as exc:
         raise ConfigError(f"[scenarios.{request.scenario}]: cannot start there ({exc})",
                           request.pipeline) from None
@@ -227,6 +231,9 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
         arm.append(cell.link_poses().positions)
         hand_wrench.append(cell.hand_wrench)
 
+    # one throw-away step compiles a JIT planner outside the timed loop (reset restarts it)
+    planner.reset(start_p, start_q)
+    planner.step(start_p, start_q, float(period))
     log = run_episode(cell, planner, controllers, hook=hook, progress=progress,
                       command_base=settings.reproduce.command_base,
                       rebase_distance=settings.reproduce.rebase_distance)
@@ -257,7 +264,8 @@ def operator_metrics(run_df: pd.DataFrame, script: InteractionScript, demo: Traj
     force, so the release rule fires, and the next pull-back re-enters the interaction.
     Here each scripted interaction counts once: the release point is the tool tip when
     the hand opens, the recontact point the tip at the first entry into ``execute`` after
-    that; both projected on the demo path. ``resume_distance_m`` = arc at recontact − arc
+    that (the same sample if the tool is already back in contact); both projected on the
+    demo path. ``resume_distance_m`` = arc at recontact − arc
     at release (positive forward along the demo; NaN if the run ended first).
     """
     t = run_df["t"].to_numpy(float)
@@ -265,13 +273,13 @@ def operator_metrics(run_df: pd.DataFrame, script: InteractionScript, demo: Traj
     pos = run_df[["x", "y", "z"]].to_numpy(float)
     arc = DemoPath.from_trajectory(demo).project(pos).arc
     execute = sub == int(Subtask.EXECUTE)
-    entries = np.flatnonzero(execute & ~np.concatenate([[False], execute[:-1]]))
+    in_contact = np.flatnonzero(execute)
     out = []
     for g in script.grabs:
         if g.t_grab > t[-1]:
             break
         i_rel = min(int(np.searchsorted(t, g.t_release)), len(t) - 1)
-        later = entries[entries > i_rel] if g.t_release <= t[-1] else entries[:0]
+        later = in_contact[in_contact >= i_rel] if g.t_release <= t[-1] else in_contact[:0]
         i_rec = int(later[0]) if later.size else -1
         out.append({
             "t_grab_s": g.t_grab, "t_release_s": g.t_release,
