@@ -56,7 +56,7 @@ def _objective(rho: float, d2: np.ndarray, ev: np.ndarray, vn2: float) -> float:
 @njit_cached
 def _search_rho(
     d2: np.ndarray, ev: np.ndarray, vn2: float, rho_max: float, n_scan: int, n_golden: int
-) -> float:
+) -> tuple[float, float]:
     lo = math.log(rho_max) - math.log(1e4)
     hi = math.log(rho_max)
     step = (hi - lo) / (n_scan - 1)
@@ -91,7 +91,8 @@ def _search_rho(
     f_best = min(f1, f2)
     if best_f < f_best:
         x_best = lo + best * step
-    return min(math.exp(x_best), rho_max)
+        f_best = best_f
+    return min(math.exp(x_best), rho_max), f_best
 
 
 @njit_cached
@@ -130,6 +131,7 @@ def _fit_kernel(
     z = src.copy()
     d2 = np.empty(n)
     ev = np.empty(n)
+    ev_b = np.empty(n)
     e = np.empty((n, 3))
     m = 0
     for _ in range(n_maps):
@@ -149,17 +151,31 @@ def _fit_kernel(
         if worst_e <= tol2:
             break
         c = z[worst].copy()
-        v = beta * e[worst]
-        vn2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
-        vn = math.sqrt(vn2)
-        rho_max = rho_fraction * bound / vn
         for i in range(n):
             q0 = z[i, 0] - c[0]
             q1 = z[i, 1] - c[1]
             q2 = z[i, 2] - c[2]
             d2[i] = q0 * q0 + q1 * q1 + q2 * q2
-            ev[i] = e[i, 0] * v[0] + e[i, 1] * v[1] + e[i, 2] * v[2]
-        rho = _search_rho(d2, ev, vn2, rho_max, n_scan, n_golden)
+            ev[i] = e[i, 0] * e[worst, 0] + e[i, 1] * e[worst, 1] + e[i, 2] * e[worst, 2]
+        # v = b (y - z) with b = beta; when no admissible width lowers the total error (the
+        # bound forces a bump wide enough to drag dense, well-matched neighbours along), halve
+        # the step: a shorter v admits a narrower bump. Stop when nothing helps.
+        b = beta
+        rho = 0.0
+        improved = False
+        for _ in range(16):
+            vn2 = b * b * worst_e
+            rho_max = rho_fraction * bound / math.sqrt(vn2)
+            for i in range(n):
+                ev_b[i] = b * ev[i]
+            rho, f_best = _search_rho(d2, ev_b, vn2, rho_max, n_scan, n_golden)
+            if f_best < 0.0:
+                improved = True
+                break
+            b *= 0.5
+        if not improved:
+            break
+        v = b * e[worst]
         _apply_map(z, c, v, rho)
         centers[m] = c
         vectors[m] = v
