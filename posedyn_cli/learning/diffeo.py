@@ -9,7 +9,11 @@ that carries source points ``src_i`` (here the latent line of space A) onto targ
 centre ``c_j = z_i`` (its current image), the step ``v_j = β (tgt_i − z_i)`` and the width
 ``ρ_j`` by a bounded 1-D search minimising the total squared matching error: a log-spaced
 scan of ρ followed by a golden-section search in log ρ around the best scan point (the scan
-alone avoids the local minima a plain golden search falls into).
+avoids the local minima a plain golden search falls into). When no admissible ρ lowers the
+total error — the bound makes a long step's bump so wide that it drags dense, well-matched
+neighbours along — the step is halved (a shorter v admits a narrower bump) up to 16 times;
+the fit stops when even that fails. Without this the fit stalls: LASA GShape demo 1 stayed
+at 6.1 mm RMS with 150 maps (5.4 mm with 1000; the C++ reference 6.8 mm), with it 0.06 mm.
 
 Each ψ_j is a diffeomorphism iff ``ρ_j ‖v_j‖ < e^{1/2}/√2`` (then ``det Dψ_j > 0``
 everywhere); the search is bounded by ``rho_fraction`` times that bound and the bound is
