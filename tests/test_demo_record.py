@@ -51,7 +51,7 @@ def test_demo1_follows_the_scripted_stroke_in_light_contact(demos):
     assert tr.meta["source"] == "sim"
     assert tr.wrench_frame == "S_in"
     assert "stroke" in tr.meta and "cell" in tr.meta and "operator" in tr.meta
-    scripted = np.array(tr.meta["scripted_tip_xy"])
+    scripted = tr.data[["script_x", "script_y"]].to_numpy()
     err = np.linalg.norm(tr.positions[:, :2] - scripted, axis=1)
     assert err.max() < 5e-3
     # light contact over the whole stroke: the (noisy, 0.3 N) contact force smoothed over

@@ -49,6 +49,13 @@ SEED_JOINTS = np.array([np.pi, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.
 LINK_BODIES = ("base", "link1", "link2", "link3", "link4", "link5", "link6", "handle", "tool")
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` along the last axis (np.cross costs ~20 µs on small arrays)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
 class HandModel(Protocol):
     """Something that grips the handle: the wrench it applies at each physics step."""
 
@@ -276,8 +283,9 @@ class Cell:
             # The arm is position-servoed, so the wrench moves it only through the
             # controllers; its direct effect on the joints is micrometres.
             self._apply_hand(self._hand)
-        self._check()
-        self._state = self._measure()
+        contacts = self._contacts()
+        self._check(contacts[0])
+        self._state = self._measure(contacts)
 
     def _apply_hand(self, hand: HandModel) -> None:
         d = self.data
@@ -319,16 +327,18 @@ class Cell:
         r = d.site_xmat[site].reshape(3, 3)
         origin = d.site_xpos[site]
         f = forces.sum(axis=0)
-        tau = np.cross(points - origin, forces).sum(axis=0)
+        tau = _cross(points - origin, forces).sum(axis=0)
         if with_hand:
             hf, ht = self._hand_wrench[:3], self._hand_wrench[3:]
             f = f + hf
-            tau = tau + ht + np.cross(d.xipos[self._handle] - origin, hf)
+            tau = tau + ht + _cross(d.xipos[self._handle] - origin, hf)
         return np.concatenate([r.T @ f, r.T @ tau])
 
-    def _measure(self) -> RobotState:
+    def _measure(self, contacts: tuple[np.ndarray, np.ndarray] | None = None) -> RobotState:
         d = self.data
-        w_in, w_out = self.true_wrenches()
+        forces, points = self._contacts() if contacts is None else contacts
+        w_in = self._external(self._s_in, forces, points, with_hand=True)
+        w_out = self._external(self._s_out, forces, points, with_hand=False)
         if self._sigma.any():
             w_in = w_in + self._rng.normal(0.0, 1.0, 6) * self._sigma
             w_out = w_out + self._rng.normal(0.0, 1.0, 6) * self._sigma
@@ -339,7 +349,7 @@ class Cell:
             quaternion=q if q[0] >= 0 else -q, wrench_inner=w_in, wrench_outer=w_out,
         )
 
-    def _check(self) -> None:
+    def _check(self, contact_forces: np.ndarray) -> None:
         d = self.data
         t = float(d.time)
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
@@ -360,8 +370,8 @@ class Cell:
                 f"t={t:.3f} s: the compliant tip pad bottomed out "
                 f"({-d.qpos[6] * 1e3:.1f} mm; force {-d.qpos[6] * self.config.pad_stiffness:.0f} N)"
             )
-        if d.ncon:
-            f = float(np.linalg.norm(self.contact_force()))
+        if len(contact_forces):
+            f = float(np.linalg.norm(contact_forces.sum(axis=0)))
             if f > self.config.max_contact_force:
                 raise SimulationError(
                     f"t={t:.3f} s: runaway contact force {f:.0f} N at the tool tip "

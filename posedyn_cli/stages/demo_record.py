@@ -3,8 +3,8 @@
 Stage 1: the arm is under 6-D admittance A (eqs. 1–3) driven by S_in moved to the tool
 tip in {B} axes (eq. 2, about the tip since the commanded pose is the tip's); the
 simulated hand drives the ``[stroke]`` over the mold. Output: the tool-tip trajectory
-(kind ``demo``), the S_in wrench (frame ``S_in``, about its origin) and ``contact_fz``
-(F_e,z of eq. 7, N).
+(kind ``demo``), the S_in wrench (frame ``S_in``, about its origin), ``contact_fz``
+(F_e,z of eq. 7, N) and ``script_x``/``script_y`` (the hand's scripted tip path, {B}).
 
 Stage 2: the arm follows the reference (kind ``reference``, from ``normals``) in position
 and orientation, except along the reference's tool z axis where admittance B (eq. 6)
@@ -200,14 +200,18 @@ def record_demo1(pipeline_path: str | Path, output: str | Path, seed: int = 0,
         df[c] = wr[:, i]
     df["contact_fz"] = np.array([r[4] for r in rows])
     scripted = script.scripted_tip(t)
+    df["script_x"] = scripted[:, 0]
+    df["script_y"] = scripted[:, 1]
     meta = _meta(s, 1, seed, {
         "stroke": asdict(stroke), "control": {"admittance_a": asdict(adm_p)},
         "wrench": "S_in reading: external wrench on handle + tool in the S_in frame about "
                   "its origin, gravity-compensated (operator + contact)",
-        "scripted_tip_xy": scripted.tolist(),
     })
     fields = {"contact_fz": {"unit": "N", "frame": "E",
-                             "description": "F_e,z of eq. 7 (> 0 pressing), from S_out"}}
+                             "description": "F_e,z of eq. 7 (> 0 pressing), from S_out"},
+              **{c: {"unit": "m", "frame": "B",
+                     "description": "the operator's scripted tip path (no tremor)"}
+                 for c in ("script_x", "script_y")}}
     out = write_trajectory(output, df, kind="demo", meta=meta, wrench_frame="S_in",
                            fields=fields)
     return DemoResult(out, len(df), float(t[-1] - t[0]))
