@@ -41,8 +41,6 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
     pl = load_pipeline(args.pipeline)
-    stroke = section(pl, "stroke", demo_record.StrokeConfig)
-    demo2 = section(pl, "demo2", demo_record.Demo2Config)
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         # warm the mold cache so the loop figures exclude it; set-up is timed separately
@@ -55,8 +53,7 @@ def main() -> None:
                 run_normals(d / "d1.parquet", d / "ref.parquet", pipeline_path=args.pipeline)
             r2, w2 = _timed(demo_record.record_demo2, args.pipeline, d / "ref.parquet",
                             d / "d2.parquet", seed=k, progress=False)
-            sim1 = r1.duration + stroke.settle_time
-            sim2 = r2.duration + demo2.settle_time
+            sim1, sim2 = r1.simulated, r2.simulated
             rtf1.append(sim1 / w1)
             rtf2.append(sim2 / w2)
             tot1.append(sim1 / (w1 + setup))

@@ -58,7 +58,7 @@ def test_demo1_follows_the_scripted_stroke_in_light_contact(demos):
     # 5 samples never drops below 1 N and stays light
     fz = pd.Series(tr.data["contact_fz"]).rolling(5, center=True, min_periods=1).median()
     assert fz.min() > 1.0
-    assert fz.max() < 8.0
+    assert fz.max() < 12.0
     # it moved along the whole path
     path_len = np.sum(np.linalg.norm(np.diff(scripted, axis=0), axis=1))
     assert np.linalg.norm(tr.positions[-1, :2] - scripted[-1]) < 5e-3

@@ -20,6 +20,7 @@ clipped to ``max_force``. Scripts:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -206,18 +207,24 @@ class StrokeScript:
         # time grid at 100 Hz: speed = mean · (1 + variation) with soft start and stop
         dt = 0.01
         ramp = min(0.6, 0.25 * length / speed)
-        n = int(np.ceil((length / speed + 4 * ramp) / dt)) + 2
-        tt = np.arange(n) * dt
-        var = 1.0 + smooth_noise(rng, tt, config.speed_variation, 0.25)[:, 0]
-        vel = speed * np.clip(var, 0.3, None) * np.clip(tt / ramp, 0, 1)
-        arc = np.concatenate([[0.0], np.cumsum(0.5 * (vel[1:] + vel[:-1]) * dt)])
-        # soft stop: scale the last part so the arc ends exactly at the path end
-        k_end = int(np.searchsorted(arc, length))
-        tt, arc = tt[: k_end + 1], np.minimum(arc[: k_end + 1], length)
-        stop = np.clip((tt[-1] - tt) / ramp, 0, 1)
-        arc = length - (length - arc) * (1 - (1 - stop) ** 2)  # ease into the end point
+        n_max = int(np.ceil((length / speed + 4 * ramp) / dt)) + 2
+        t_grid = np.arange(n_max) * dt
+        var = 1.0 + smooth_noise(rng, t_grid, config.speed_variation, 0.25)[:, 0]
+        wanted = speed * np.clip(var, 0.3, None) * np.clip(t_grid / ramp, 0, 1)
+        decel = speed / ramp  # m/s²: a soft stop, v ≤ sqrt(2 a · remaining)
+        arc_list = [0.0]
+        for k in range(1, n_max):
+            left = length - arc_list[-1]
+            if left <= 1e-6:
+                break
+            v = min(wanted[k], math.sqrt(2.0 * decel * left) + 0.02 * speed)
+            arc_list.append(min(length, arc_list[-1] + v * dt))
+        arc = np.array(arc_list)
+        tt = t_grid[: len(arc)]
         self.duration = float(tt[-1])
+        self.length = length
         self._t = tt
+        self._arc = arc
         xy = np.column_stack([np.interp(arc, s, path_xy[:, i]) for i in range(2)])
         self.tip_xy = xy  # the scripted tip path, no tremor
         tremor = smooth_noise(rng, tt, config.tremor_amplitude, config.tremor_frequency, 2)
@@ -227,6 +234,10 @@ class StrokeScript:
         self._z = np.asarray(height(xy)) + grip_offset  # the grip sits above the tip
         self._mask = np.array([1.0, 1.0, 0.0])
         self._force = np.array([0.0, 0.0, -self.press])
+
+    def scripted_arc(self, t: float) -> float:
+        """Scripted distance along the path at stroke time ``t`` (s from ``t_start``), m."""
+        return float(np.interp(t, self._t, self._arc))
 
     def scripted_tip(self, t: np.ndarray) -> np.ndarray:
         """The scripted (tremor-free) tip xy at stroke times ``t`` (s from ``t_start``)."""

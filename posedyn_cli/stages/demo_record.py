@@ -12,7 +12,9 @@ follows the S_in force along that axis; the hand pushes with the ``[demo2]`` pro
 Output: the trajectory and the contact wrench F_e in {E} (eq. 7; ``fz > 0`` pressing),
 and ``operator_force`` (the hand's scripted push, N).
 
-Both start with an unrecorded settle (landing on the mold), are sampled once per
+Both start with an unrecorded settle (landing on the mold; demo 1 also leaves out the
+first and last ``MOVING_ARC`` of the stroke, where the tool is nearly at rest), are
+sampled once per
 ``[cell].control_period`` (the controllers' period, 50 Hz by default), and carry
 ``source = "sim"`` and the pipeline tables in their metadata.
 """
@@ -44,14 +46,20 @@ from posedyn_cli.sim.config import CellConfig, Demo2Config, OperatorConfig, Stro
 from posedyn_cli.sim.mold_field import MoldField, sample_mold
 from posedyn_cli.sim.operator import Grip, PushScript, StrokeScript, force_profile, smooth_path
 
+#: Demo 1 is recorded while the scripted tip is this far (m) from both ends of its path:
+#: at rest the direction of motion (the reference's y axis) would be the tremor's.
+MOVING_ARC = 0.002
+
 
 @dataclass(frozen=True)
 class DemoResult:
-    """What a recording produced: the file, its row count and duration (s)."""
+    """What a recording produced: the file, its row count, its duration (s) and the
+    simulated time including the unrecorded settle (s)."""
 
     output: Path
     rows: int
     duration: float
+    simulated: float
 
 
 def _progress(total: int, enabled: bool | None, desc: str):
@@ -188,13 +196,15 @@ def record_demo1(pipeline_path: str | Path, output: str | Path, seed: int = 0,
             st = cell.read()
             w = inner_wrench(st, tool, "B")
             v = adm.update(w, dt)
-            if k >= n_settle:
+            arc = script.scripted_arc(st.t - stroke.settle_time)
+            if k >= n_settle and MOVING_ARC <= arc <= script.length - MOVING_ARC:
                 rows.append((st.t - stroke.settle_time, st.position, st.quaternion,
                              st.wrench_inner, contact_wrench(st, tool)[2]))
             cell.command(st.position + v[:3] * dt, _rotvec_step(st.quaternion, v[3:], dt))
             bar.update()
     t = np.array([r[0] for r in rows])
-    df = pose_frame(t, np.array([r[1] for r in rows]), np.array([r[2] for r in rows]))
+    t_rec = t - t[0]
+    df = pose_frame(t_rec, np.array([r[1] for r in rows]), np.array([r[2] for r in rows]))
     wr = np.array([r[3] for r in rows])
     for i, c in enumerate(("fx", "fy", "fz", "tx", "ty", "tz")):
         df[c] = wr[:, i]
@@ -214,7 +224,7 @@ def record_demo1(pipeline_path: str | Path, output: str | Path, seed: int = 0,
                  for c in ("script_x", "script_y")}}
     out = write_trajectory(output, df, kind="demo", meta=meta, wrench_frame="S_in",
                            fields=fields)
-    return DemoResult(out, len(df), float(t[-1] - t[0]))
+    return DemoResult(out, len(df), float(t_rec[-1]), cell.time)
 
 
 def _check_reference_mold(ref_meta: dict, s: _Setup, reference: Path) -> None:
@@ -294,11 +304,14 @@ def record_demo2(pipeline_path: str | Path, reference: str | Path, output: str |
             p_r, q_r, z_r = ref_at(tr)
             f_axis = float(np.dot(inner_wrench(st, tool, "B")[:3], z_r))
             v = adm.update(f_axis, dt)
-            along = float(np.dot(st.position - p_r, z_r)) + v * dt
             if tr >= -1e-9:
                 rows.append((tr, st.position, st.quaternion, contact_wrench(st, tool),
                              script.push(st.t)))
+            # tangent-plane position and orientation from the reference; along the tool
+            # axis the measured position plus the admittance step (the reference's own
+            # position along that axis is not used: eq. 6 owns that direction)
             p_next, q_next, z_next = ref_at(tr + dt)
+            along = float(np.dot(st.position - p_next, z_next)) + v * dt
             cell.command(p_next + along * z_next, q_next)
             bar.update()
     t = np.array([r[0] for r in rows])
@@ -315,4 +328,4 @@ def record_demo2(pipeline_path: str | Path, reference: str | Path, output: str |
     fields = {"operator_force": {"unit": "N", "frame": "E",
                                  "description": "the simulated hand's push along tool z"}}
     out = write_trajectory(output, df, kind="demo", meta=meta, wrench_frame="E", fields=fields)
-    return DemoResult(out, len(df), float(t[-1] - t[0]))
+    return DemoResult(out, len(df), float(t[-1] - t[0]), cell.time)
