@@ -23,6 +23,11 @@ loop unstable. Left out, therefore: the inertial forces of the 0.7 kg tool stack
 0.5 N at demonstration accelerations). The MuJoCo sensors stay in the model
 (``s_in_force`` …) for inspection.
 
+The operator's hand (:meth:`Cell.set_hand`) is a wrench on the handle body
+(``xfrc_applied`` at C0), evaluated at the end of each control period and held through the
+next: the position-servoed arm feels it only through the controllers, which read it once
+per period.
+
 A run that leaves the valid range — non-finite state, a tip contact force above
 ``max_contact_force``, a joint at its limit, an unreachable pose, a MuJoCo instability
 warning — raises :class:`~posedyn_cli.errors.SimulationError`.
@@ -57,7 +62,8 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 class HandModel(Protocol):
-    """Something that grips the handle: the wrench it applies at each physics step."""
+    """Something that grips the handle: the wrench it applies, evaluated once per control
+    period on the state the controllers are about to read and held through the next."""
 
     def wrench(
         self, t: float, position: np.ndarray, quaternion: np.ndarray,

@@ -2,7 +2,8 @@
 
 A :class:`Grip` turns a :class:`HandScript` (where the hand wants the grip point, how it
 holds the orientation, what force it adds) into the wrench applied to the handle body
-(``xfrc_applied``, {B}, at C0) at every physics step::
+(``xfrc_applied``, {B}, at C0), evaluated once per control period (see
+:mod:`posedyn_cli.sim.cell`)::
 
     f = K (p* − p) + D (v* − v) + f_ff         (K, D diagonal in {B}; zero K leaves an axis free)
     τ = k_r log(q* ⊗ q⁻¹) − d_r ω
