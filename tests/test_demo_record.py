@@ -111,12 +111,17 @@ def _run(args):
     return CliRunner().invoke(cli, args)
 
 
-def test_cli_records_stage_1(repo_root, tmp_path, demos):
+def test_cli_records_both_stages(repo_root, tmp_path, demos):
     out = tmp_path / "d1.parquet"
     res = _run(["demo-record", "--pipeline", str(demos["pipeline"]), "--stage", "1",
                 "-o", str(out), "--seed", "1"])
     assert res.exit_code == 0, res.output
     assert "wrote" in res.output and out.is_file()
+    out2 = tmp_path / "d2.parquet"
+    res = _run(["demo-record", "--pipeline", str(demos["pipeline"]), "--stage", "2",
+                "--reference", str(demos["dir"] / "reference.parquet"), "-o", str(out2)])
+    assert res.exit_code == 0, res.output
+    assert read_trajectory(out2).meta["stage"] == "demo-record --stage 2"
 
 
 @pytest.mark.parametrize(
