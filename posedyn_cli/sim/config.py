@@ -33,6 +33,9 @@ class CellConfig:
         Sliding friction coefficient tool tip / mold.
     solref : 2 floats
         MuJoCo contact ``solref`` (time constant s, damping ratio) of the tip contact.
+    solimp : 3 floats
+        MuJoCo contact ``solimp`` (d0, dwidth, width m) of the tip contact: a wide, soft
+        onset keeps the tip pad from bouncing off the mold.
     hfield_cell : float
         Grid spacing of the sampled mold height field, m (must be below ``tip_radius``).
     tip_radius : float
@@ -62,6 +65,7 @@ class CellConfig:
     noise_torque: float
     friction: float
     solref: tuple[float, float]
+    solimp: tuple[float, float, float]
     hfield_cell: float
     tip_radius: float
     inner_sensor: float
@@ -87,6 +91,8 @@ class CellConfig:
             raise ValueError("kp must be > 0 and kv >= 0")
         if self.noise_force < 0 or self.noise_torque < 0 or self.friction < 0:
             raise ValueError("noise_force, noise_torque and friction must be >= 0")
+        if not (0 < self.solimp[0] <= self.solimp[1] < 1 and self.solimp[2] > 0):
+            raise ValueError("solimp needs 0 < d0 <= dwidth < 1 and width > 0")
         if not 0 < self.hfield_cell < self.tip_radius:
             raise ValueError("hfield_cell must be > 0 and smaller than tip_radius")
         if not 0 <= self.inner_sensor < self.handle < self.outer_sensor < self.tip:

@@ -98,6 +98,12 @@ def _link_xml(i: int, inner: str) -> str:
     )
 
 
+def _contact_params(cfg: CellConfig) -> str:
+    """solref/solimp of the tip and the mold: the same on both, as MuJoCo averages them."""
+    return (f'solref="{cfg.solref[0]:.12g} {cfg.solref[1]:.12g}" '
+            f'solimp="{cfg.solimp[0]:.12g} {cfg.solimp[1]:.12g} {cfg.solimp[2]:.12g}"')
+
+
 def _tool_xml(cfg: CellConfig) -> str:
     """The flange site and the handle/tool bodies (in DH frame 6 = {J})."""
     r = cfg.tip_radius
@@ -126,7 +132,7 @@ def _tool_xml(cfg: CellConfig) -> str:
         f'stiffness="{cfg.pad_stiffness:.12g}" damping="{cfg.pad_damping:.12g}"/>'
         f'<inertial pos="0 0 0" mass="{cfg.pad_mass:.12g}" diaginertia="1e-5 1e-5 1e-5"/>'
         f'<geom name="tip" type="sphere" size="{r:.12g}" contype="1" conaffinity="1" '
-        f'friction="{cfg.friction:.12g} 0.005 0.0001" '
+        f'friction="{cfg.friction:.12g} 0.005 0.0001" {_contact_params(cfg)} '
         'condim="3" rgba="0.9 0.1 0.1 1"/>'
         "</body></body></body>"
     )
@@ -163,7 +169,7 @@ def build_mjcf(cfg: CellConfig, mold: MoldField) -> str:
         '<light pos="0.5 0 2" dir="0 0 -1"/>'
         f'<geom name="mold" type="hfield" hfield="mold" pos="{c[0]:.12g} {c[1]:.12g} 0" '
         f'contype="1" conaffinity="1" friction="{cfg.friction:.12g} 0.005 0.0001" '
-        f'solref="{cfg.solref[0]:.12g} {cfg.solref[1]:.12g}" rgba="0.8 0.75 0.6 1"/>'
+        f'{_contact_params(cfg)} rgba="0.8 0.75 0.6 1"/>'
         '<body name="base"><geom type="cylinder" size="0.075 0.04" pos="0 0 0.04" '
         'rgba="0.2 0.2 0.2 1"/>'
         f"{inner}</body>"
