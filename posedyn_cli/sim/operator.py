@@ -22,6 +22,7 @@ clipped to ``max_force``. Scripts:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -196,7 +197,8 @@ class StrokeScript:
         Seeded randomness for the variation.
     """
 
-    def __init__(self, path_xy: np.ndarray, height, quaternion: np.ndarray, grip_offset: float,
+    def __init__(self, path_xy: np.ndarray, height: Callable[[np.ndarray], np.ndarray],
+                 quaternion: np.ndarray, grip_offset: float,
                  speed: float, press_force: float, t_start: float, config: OperatorConfig,
                  rng: np.random.Generator) -> None:
         self.quaternion = np.asarray(quaternion, dtype=np.float64)
