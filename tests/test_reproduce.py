@@ -189,3 +189,10 @@ def test_repeats_run_seeded_variations_in_parallel(data, tmp_path) -> None:
     assert (a["seed"], b["seed"]) == (5, 6)
     assert a["extra"]["friction"] != b["extra"]["friction"]
     assert summary["force_rmse_n"]["n"] == 2
+
+
+def test_repeats_with_a_wrong_model_leave_no_directory(data, tmp_path) -> None:
+    out = tmp_path / "reps-bad"
+    res = _run(data, out, "ds", "nominal", "--repeats", "2", model="dmp")
+    assert res.exit_code == 2 and "needs a model-ds file" in res.output
+    assert not out.exists()

@@ -33,7 +33,13 @@ from posedyn_cli.io.atomic import atomic_path
 from posedyn_cli.io.run_dir import RunInfo, file_sha256, write_run_dir
 from posedyn_cli.io.trajectory import read_trajectory
 from posedyn_cli.stages.reproduce_config import load_reproduce_settings
-from posedyn_cli.stages.reproduce_run import PLANNERS, RunOutcome, RunRequest, simulate
+from posedyn_cli.stages.reproduce_run import (
+    PLANNERS,
+    RunOutcome,
+    RunRequest,
+    load_run_planner,
+    simulate,
+)
 from posedyn_cli.viz.rerun_log import load_mold_mesh, write_run_rrd
 
 #: Metrics summarised over repeats in ``repeats.json``.
@@ -160,7 +166,10 @@ def reproduce(
     _check_request(request)
     if repeats < 1:
         raise ConfigError(f"--repeats must be >= 1, got {repeats}")
-    load_reproduce_settings(load_pipeline(request.pipeline), scenario)  # fail early
+    # fail early, before any directory is made: tables, demo, model kind
+    settings = load_reproduce_settings(load_pipeline(request.pipeline), scenario)
+    load_run_planner(request, read_trajectory(request.demo, kinds=("demo", "trajectory"),
+                                              min_rows=3), settings)
     out = Path(out)
     if repeats == 1:
         outcome = simulate(request, progress)
