@@ -42,16 +42,20 @@ _FILE = click.Path(dir_okay=False, path_type=Path)
                    "[reproduce].control_period.")
 @click.option("--progress/--no-progress", default=None,
               help="Show a progress bar. Default: when stderr is a terminal.")
+@click.option("--allow-aborted", is_flag=True, default=False,
+              help="Exit 0 when a safety stop aborted a run (it is still saved and marked "
+                   "aborted): for chains that compare every outcome, aborts included.")
 def command(pipeline: Path, model: Path | None, demo: Path, planner: str, scenario: str,
             output: Path, seed: int, repeats: int, jobs: int | None,
-            control_period: float | None, progress: bool | None) -> None:
+            control_period: float | None, progress: bool | None,
+            allow_aborted: bool) -> None:
     """Reproduce the demonstrated task with a planner in the simulated cell.
 
     Subtasks (paper Fig. 4): reach contact (alpha 0.18), execute (alpha 1) under the
     planner velocity plus admittance C along the tool axis; interact (a hand pulls the
     handle) under the planner velocity plus admittance A. Writes OUTPUT/run.parquet,
     events.parquet, metrics.json and run.rrd. A safety stop still writes the run, marked
-    aborted, and exits with status 1.
+    aborted, and exits with status 1 (0 with --allow-aborted).
     """
     show = sys.stderr.isatty() if progress is None else progress
     bar = None
@@ -74,5 +78,7 @@ def command(pipeline: Path, model: Path | None, demo: Path, planner: str, scenar
         if bar is not None:
             bar.close()
     click.echo(format_summary(result))
-    if result.aborted:
+    if result.aborted and allow_aborted:
+        click.echo("aborted (saved, marked aborted): " + "; ".join(result.aborted), err=True)
+    elif result.aborted:
         raise SimulationError("run aborted (saved, marked aborted): " + "; ".join(result.aborted))
