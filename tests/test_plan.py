@@ -110,6 +110,7 @@ def test_load_planner_dispatches_on_kind(files) -> None:
         (["--perturb", "stop:3-2"], 2, r"need 0 <= T0 < T1"),
         (["--dt", "0"], 2, r"--dt: must be positive"),
         (["--max-linear-speed", "-1"], 2, r"--max-linear-speed: must be positive"),
+        (["--resume-gate", "-0.001"], 2, r"--resume-gate: must be a finite distance >= 0"),
     ],
 )
 def test_bad_options(files, tmp_path, args, code, message) -> None:
@@ -151,3 +152,32 @@ def test_parse_perturbation_values() -> None:
     np.testing.assert_array_equal(p.offset, [0.05, -0.03, 0.02, 0.1, 0.0, 0.2])
     s = parse_perturbation("stop:10-15")
     assert s.kind == "stop" and not s.offset.any()
+
+
+def test_resume_gate_from_fit_and_overridden_by_plan(files, tmp_path) -> None:
+    model = tmp_path / "g.npz"
+    res = run(["fit", files["demo"], "-o", model, "--resume-gate", "0.004"])
+    assert res.exit_code == 0, res.output
+    assert load_model(model, {"model-ds": 1}).meta["settings"]["resume_gate"] == 0.004
+    assert load_planner(model).resume_gate == 0.004
+    meta = load_model_meta(model)
+    i = meta["n_samples"] // 2
+    demo = read_trajectory(files["demo"])
+    s = demo.positions[i] + np.array([0.0, 0.0, 0.05])
+    start = ",".join(f"{v:.9f}" for v in (*s, *demo.quaternions[i]))
+    progress = {}
+    for gate in ("0.004", "0"):
+        out = tmp_path / f"plan{gate}.parquet"
+        res = run(["plan", model, "-o", out, "--start", start, "--resume-gate", gate])
+        assert res.exit_code == 0, res.output
+        plan = read_trajectory(out, kinds=["plan"])
+        d, _ = path_errors(demo.positions, demo.quaternions, plan.positions, plan.quaternions)
+        k = int(np.argmax(d < 2e-3))
+        progress[gate] = plan.data["demo_index"].to_numpy()[k] - i
+    assert progress["0.004"] < 0.5 * progress["0"]
+    bad = tmp_path / "bad.npz"
+    res = run(["fit", files["demo"], "-o", bad, "--resume-gate", "-1"])
+    assert res.exit_code == 2 and "resume_gate must be finite and >= 0" in res.output
+    assert not bad.exists()
+    res = run(["plan", files["dmp"], "-o", tmp_path / "d.parquet", "--resume-gate", "0.004"])
+    assert res.exit_code == 2 and "only a model-ds has a resume gate" in res.output

@@ -179,3 +179,35 @@ def test_settings_and_degenerate_demo_are_rejected() -> None:
     p[-1] = p[0]
     with pytest.raises(ValueError, match="starts where it ends"):
         fit_pose_ds(t, p, q)
+
+
+def _progress_before_rejoin(model: PoseDSModel, demo: tuple, gate: float) -> float:
+    """Demo path length (m) the progress covers from a 5 cm mid-way displacement until the
+    rollout is back within 2 mm of the path."""
+    t, p, q, _ = demo
+    i0 = len(t) // 2
+    tan = p[i0 + 1] - p[i0 - 1]
+    off = np.cross(tan, [0.0, 0.0, 1.0])
+    ro = rollout(model.planner(resume_gate=gate), p[i0] + 0.05 * off / np.linalg.norm(off),
+                 q[i0], 0.02, max_time=3.0 * t[-1])
+    assert ro.done
+    d, _ = path_errors(p, q, ro.positions, ro.quaternions)
+    k = int(np.argmax(d < 2e-3))
+    assert k > 0 and d[k:].max() < 2e-3  # rejoined for good
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    s = np.interp(ro.demo_index[[0, k]], np.arange(len(t)), arc)
+    return float(s[1] - s[0])
+
+
+@pytest.mark.parametrize("shape", SHAPES)
+def test_resume_gate_returns_first_then_resumes(models, shape) -> None:
+    model, demo = models[shape]
+    assert model.settings.resume_gate > 0.0  # on by default
+    gated = _progress_before_rejoin(model, demo, model.settings.resume_gate)
+    paper = _progress_before_rejoin(model, demo, 0.0)
+    assert gated <= 0.02
+    assert paper > 0.03  # the paper's DS keeps progressing while it returns
+    with pytest.raises(ValueError, match="resume_gate"):
+        model.planner(resume_gate=-1.0)
+    with pytest.raises(ValueError, match="resume_gate"):
+        PoseDSSettings(resume_gate=float("nan"))

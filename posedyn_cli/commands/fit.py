@@ -6,7 +6,12 @@ import math
 
 import click
 
-from posedyn_cli.stages.fit import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED, run_fit
+from posedyn_cli.stages.fit import (
+    DEFAULT_MAX_ANGULAR_SPEED,
+    DEFAULT_MAX_LINEAR_SPEED,
+    DEFAULT_RESUME_GATE,
+    run_fit,
+)
 
 
 def _command_line(ctx: click.Context) -> str:
@@ -43,6 +48,10 @@ def _command_line(ctx: click.Context) -> str:
               help="DS: a in P = R diag(-1,-a,-a) R^T (pull onto the demo line a times faster).")
 @click.option("--force-lam", type=float, default=None,
               help="Force smoothing-spline parameter (default: by GCV).")
+@click.option("--resume-gate", type=float, default=DEFAULT_RESUME_GATE, show_default=True,
+              help="DS: d0 (m) of the resume gate: progress along the demo is scaled by "
+                   "1/(1+(d/d0)^2) of the off-path distance d, so a displaced tool returns "
+                   "first, then resumes; 0 = the paper's DS. Stored in the model.")
 def command(
     demo: str,
     output: str,
@@ -56,12 +65,13 @@ def command(
     beta: float,
     p_ratio: float,
     force_lam: float | None,
+    resume_gate: float,
 ) -> None:
     """Fit a model to the demonstration DEMO (trajectory Parquet) and write MODEL."""
     res = run_fit(
         demo, output, method=method, dmp_variant=dmp_variant, n_maps=n_maps,
         match_beta=match_beta, rho_fraction=rho_fraction, tolerance=tolerance, beta=beta,
-        p_ratio=p_ratio, dmp_weights=dmp_weights, force_lam=force_lam,
+        p_ratio=p_ratio, dmp_weights=dmp_weights, force_lam=force_lam, resume_gate=resume_gate,
         command=_command_line(click.get_current_context()),
     )
     what = "matching" if res.method == "ds" else "reproduction"

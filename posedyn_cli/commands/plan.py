@@ -24,6 +24,8 @@ from posedyn_cli.stages.plan import run_plan
               help="DS speed cap, m/s (default 0.1).")
 @click.option("--max-angular-speed", type=float, default=None,
               help="DS angular speed cap, rad/s (default 0.5).")
+@click.option("--resume-gate", type=float, default=None,
+              help="DS resume gate d0, m (0 = off); default: the model's (fit --resume-gate).")
 def command(
     model: str,
     output: str,
@@ -33,10 +35,12 @@ def command(
     max_time: float | None,
     max_linear_speed: float | None,
     max_angular_speed: float | None,
+    resume_gate: float | None,
 ) -> None:
     """Roll the planner of MODEL out from a start pose and write PLAN."""
     res = run_plan(model, output, start=start, dt=dt, perturb=perturb, max_time=max_time,
-                   max_linear_speed=max_linear_speed, max_angular_speed=max_angular_speed)
+                   max_linear_speed=max_linear_speed, max_angular_speed=max_angular_speed,
+                   resume_gate=resume_gate)
     state = "reached the end" if res.done else "stopped at --max-time before the end"
     click.echo(
         f"plan: {res.n_steps} steps, {res.duration:.2f} s, {state} "

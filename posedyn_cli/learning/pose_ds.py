@@ -38,6 +38,21 @@ with ``β < 0`` (1/s; here ``log`` is the rotation vector so the error decays as
 and γ2 = 1; the step is discretised exactly (error shrunk by ``e^{β dt}``, rebuilt on
 ``g2(x_new)``), which is the feed-forward ``ω_r`` of the paper in discrete form: along the
 demo the latent orientation error stays 0.
+
+Resume gate (return first, then resume). With ``γ1 = v0/‖x‖`` the component along the line
+moves at ≈ v0 whatever the off-line distance, so a tool pulled 5 cm off the path kept
+progressing while it came back and rejoined 2–3 cm further on (the reproduce interaction
+scenario). The step therefore multiplies the along-line rate, and only it, by
+``σ(d) = 1 / (1 + (d/d0)²)``, ``d = ‖x − (x·u) u‖`` the latent off-line distance and ``d0``
+``PoseDSSettings.resume_gate`` (m; ``d0 = 0`` is the DS above exactly). Writing
+``x = s u + w`` (``w ⊥ u``): ``ṡ = −σ(‖w‖) γ1 s``, ``ẇ = −a γ1 w``. The system is still
+time-invariant and smooth (σ is a smooth function of ``‖w‖²``, σ = 1 on the line, so the
+demo is reproduced unchanged). It stays globally asymptotically stable: ``‖w‖`` is not
+gated and shrinks monotonically at the rate ``a γ1 ≥ a v0/‖x(0)‖`` (‖x‖ never grows), i.e.
+at least exponentially and as fast as without the gate; ``|s|`` shrinks monotonically at the
+rate ``σ γ1 > 0``, and once ``‖w‖ ≪ d0`` (σ → 1) it converges as on the line; with
+``V = s² + ‖w‖²``, ``V̇ = −2 γ1 (σ s² + a ‖w‖²) < 0`` for ``x ≠ 0``. A 5 cm pull with
+``d0 = 5`` mm cuts the progress rate to 1 % until the tool is back within a few d0.
 """
 
 from __future__ import annotations
@@ -92,6 +107,9 @@ DONE_TOLERANCE = 0.003
 #: ... and within this angle of the end orientation, rad (the paper checks position only;
 #: the orientation test keeps a rollout from stopping while the tool is still turning).
 DONE_ANGLE = math.radians(1.0)
+#: Default resume gate d0, m: the along-line progress is 1/2 its rate 5 mm off the path and 4 %
+#: slower 1 mm off it (in-contact tracking errors are ~0.2 mm: the nominal run is unchanged).
+DEFAULT_RESUME_GATE = 0.005
 
 
 @dataclass(frozen=True)
@@ -108,18 +126,25 @@ class PoseDSSettings:
         a ≥ 1 in ``P = R diag(−1, −a, −a) Rᵀ`` (see the module docstring for the choice).
     force_lam : float or None
         Smoothing parameter of the force spline (None: by GCV).
+    resume_gate : float
+        d0 ≥ 0, m, of the resume gate (see the module docstring): the along-line progress is
+        scaled by ``1 / (1 + (d/d0)²)`` of the latent off-line distance d; 0 disables it (the
+        paper's DS). Model files written before this setting existed get the default.
     """
 
     matching: FitSettings = field(default_factory=FitSettings)
     beta: float = -2.0
     p_ratio: float = 20.0
     force_lam: float | None = None
+    resume_gate: float = DEFAULT_RESUME_GATE
 
     def __post_init__(self) -> None:
         if not self.beta < 0.0:
             raise ValueError(f"beta must be negative, got {self.beta}")
         if not self.p_ratio >= 1.0:
             raise ValueError(f"p_ratio must be >= 1, got {self.p_ratio}")
+        if not (math.isfinite(self.resume_gate) and self.resume_gate >= 0.0):
+            raise ValueError(f"resume_gate must be finite and >= 0, got {self.resume_gate}")
 
 
 @dataclass
@@ -375,6 +400,8 @@ class PoseDSPlanner:
         ``done`` once the measured position is this close to the end point, m ...
     done_angle : float
         ... and the measured orientation this close to the end orientation, rad.
+    resume_gate : float or None
+        Resume gate d0, m (0 disables it); None: the model's ``settings.resume_gate``.
     """
 
     name = "ds"
@@ -386,10 +413,15 @@ class PoseDSPlanner:
         max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED,
         done_tolerance: float = DONE_TOLERANCE,
         done_angle: float = DONE_ANGLE,
+        resume_gate: float | None = None,
     ) -> None:
         if not (max_linear_speed > 0.0 and max_angular_speed > 0.0 and done_tolerance > 0.0
                 and done_angle > 0.0):
             raise ValueError("speed caps and done tolerances must be positive")
+        gate = model.settings.resume_gate if resume_gate is None else float(resume_gate)
+        if not (math.isfinite(gate) and gate >= 0.0):
+            raise ValueError(f"resume_gate must be finite and >= 0, got {resume_gate}")
+        self.resume_gate = gate
         self.done_angle = float(done_angle)
         self.model = model
         self.max_linear_speed = float(max_linear_speed)
@@ -410,6 +442,7 @@ class PoseDSPlanner:
         self._v0 = self._x1_norm / ((n - 1) * model.dt)
         self._rot_b1 = np.ascontiguousarray(model.rot_b1)
         self._g1 = model.g1_coef
+        self._gate = gate / self._scale
         self._out = np.zeros(OUT_SIZE)
         self.last_capped = 0
 
@@ -461,7 +494,7 @@ class PoseDSPlanner:
             pos, quat, float(dt), self._centers, self._vectors, self._rhos, self._lam,
             self._scale, self._x_end, self._q_end, self._u, self._x1_norm,
             float(self.model.settings.p_ratio), self._v0, float(self.model.dt), self._rot_b1,
-            self._g1, float(self.model.settings.beta), self.max_linear_speed,
+            self._g1, float(self.model.settings.beta), self._gate, self.max_linear_speed,
             self.max_angular_speed, out,
         )
         self.last_capped = int(out[OUT_CAPPED])

@@ -114,6 +114,7 @@ def step_kernel(
     rot_b1: np.ndarray,
     g1_coef: np.ndarray,
     beta: float,
+    gate: float,
     v_max: float,
     w_max: float,
     out: np.ndarray,
@@ -121,7 +122,9 @@ def step_kernel(
     """One closed-loop DS step from the measured pose (see ``PoseDSPlanner.step``).
 
     ``lam`` holds the warm starts of the inverse map and is updated in place; the result is
-    written to ``out`` (layout ``OUT_*``).
+    written to ``out`` (layout ``OUT_*``). ``gate`` is the resume gate ``d0`` in latent
+    (scaled) units: the progress along the line is multiplied by ``1 / (1 + (d/d0)²)``, ``d``
+    the latent off-line distance (0 disables it; see ``PoseDSSettings.resume_gate``).
     """
     qa = np.empty(4)
     qb = np.empty(4)
@@ -149,13 +152,20 @@ def step_kernel(
     w2 = xa[2] - s * u_dir[2]
     ww = w0 * w0 + w1 * w1 + w2 * w2
     nx = math.sqrt(s * s + ww)
+    # resume gate: return first, then resume (sigma = 1 on the line, -> 0 far off it)
+    sigma = 1.0 / (1.0 + ww / (gate * gate)) if gate > 0.0 else 1.0
     if nx >= x1_norm / (g1_coef.shape[1]):
         # gamma1 = v0 / |x|: speed v0 on the line, off-line points return a times faster
-        ratio = max(1.0 - v0 / nx * dt, 0.0)  # Euler along u: exact constant speed on the line
+        c = v0 / nx * dt
+        ratio = max(1.0 - c, 0.0)  # Euler along u: exact constant speed on the line
+        ratio_s = max(1.0 - sigma * c, 0.0)
     else:
         ratio = math.exp(-dt / demo_dt)
-    wr = ratio**p_ratio  # off-line part follows the exact path w ∝ s^a of the linear DS
-    s_new = s * ratio
+        ratio_s = math.exp(-sigma * dt / demo_dt)
+    # off-line part: ungated, so the return is as fast as without the gate (without the gate
+    # it follows the exact path w ∝ s^a of the linear DS)
+    wr = ratio**p_ratio
+    s_new = s * ratio_s
     xa_new = np.empty(3)
     xa_new[0] = s_new * u_dir[0] + w0 * wr
     xa_new[1] = s_new * u_dir[1] + w1 * wr

@@ -23,11 +23,13 @@ from posedyn_cli.learning.diffeo_jit import warm_up
 from posedyn_cli.learning.pose_ds import (
     DEFAULT_MAX_ANGULAR_SPEED,
     DEFAULT_MAX_LINEAR_SPEED,
+    DEFAULT_RESUME_GATE,
     PoseDSSettings,
     fit_pose_ds,
 )
 
-__all__ = ["DEFAULT_MAX_ANGULAR_SPEED", "DEFAULT_MAX_LINEAR_SPEED", "FitResult", "run_fit"]
+__all__ = ["DEFAULT_MAX_ANGULAR_SPEED", "DEFAULT_MAX_LINEAR_SPEED", "DEFAULT_RESUME_GATE",
+           "FitResult", "run_fit"]
 
 #: Fewest demo samples ``fit`` accepts.
 MIN_SAMPLES = 10
@@ -128,6 +130,7 @@ def run_fit(
     dmp_weights: int = 50,
     force_lam: float | None = None,
     command: str | None = None,
+    resume_gate: float = DEFAULT_RESUME_GATE,
 ) -> FitResult:
     """Fit a model to a demo and write the model file atomically.
 
@@ -150,6 +153,9 @@ def run_fit(
         Force smoothing parameter (None: GCV).
     command : str, optional
         The command line, stored in the model's metadata.
+    resume_gate : float
+        d0 of the DS resume gate, m (0: off; ``PoseDSSettings.resume_gate``), stored in the
+        model so every planner built from it (``plan``, ``reproduce``) uses it.
 
     Raises
     ------
@@ -174,6 +180,7 @@ def run_fit(
             beta=beta,
             p_ratio=p_ratio,
             force_lam=force_lam,
+            resume_gate=resume_gate,
         )
     except ValueError as exc:
         raise ConfigError(f"fit settings: {exc}") from None

@@ -203,6 +203,7 @@ def run_plan(
     max_time: float | None = None,
     max_linear_speed: float | None = None,
     max_angular_speed: float | None = None,
+    resume_gate: float | None = None,
 ) -> PlanResult:
     """Load a model, roll it out and write the plan Parquet (kind ``plan``).
 
@@ -227,6 +228,13 @@ def run_plan(
     for name, val in options.items():
         if not val > 0.0:
             raise ConfigError(f"option --{name.replace('_', '-')}: must be positive, got {val}")
+    if resume_gate is not None:
+        if not (np.isfinite(resume_gate) and resume_gate >= 0.0):
+            raise ConfigError(f"option --resume-gate: must be a finite distance >= 0 m, "
+                              f"got {resume_gate}")
+        if meta.get("method") != "ds":
+            raise ConfigError("option --resume-gate: only a model-ds has a resume gate")
+        options["resume_gate"] = resume_gate
     if dt is None:
         dt = float(meta.get("dt", 0.02))
     if not dt > 0.0:
