@@ -52,7 +52,8 @@ gated and shrinks monotonically at the rate ``a γ1 ≥ a v0/‖x(0)‖`` (‖x�
 at least exponentially and as fast as without the gate; ``|s|`` shrinks monotonically at the
 rate ``σ γ1 > 0``, and once ``‖w‖ ≪ d0`` (σ → 1) it converges as on the line; with
 ``V = s² + ‖w‖²``, ``V̇ = −2 γ1 (σ s² + a ‖w‖²) < 0`` for ``x ≠ 0``. A 5 cm pull with
-``d0 = 5`` mm cuts the progress rate to 1 % until the tool is back within a few d0.
+``d0 = 2`` mm (the default) cuts the progress rate below 1 % until the tool is back within
+a few d0.
 """
 
 from __future__ import annotations
@@ -107,9 +108,13 @@ DONE_TOLERANCE = 0.003
 #: ... and within this angle of the end orientation, rad (the paper checks position only;
 #: the orientation test keeps a rollout from stopping while the tool is still turning).
 DONE_ANGLE = math.radians(1.0)
-#: Default resume gate d0, m: the along-line progress is 1/2 its rate 5 mm off the path and 4 %
-#: slower 1 mm off it (in-contact tracking errors are ~0.2 mm: the nominal run is unchanged).
-DEFAULT_RESUME_GATE = 0.005
+#: Default resume gate d0, m: progress at 1/2 its rate 2 mm off the path, 1/5 at 4 mm, 1 % at
+#: 2 cm; 1 % slower at 0.2 mm (in-contact tracking error in the cell). In the cell the contact
+#: force reaches 3 N 3–4 mm short of the loaded demo path, so d0 = 5 mm still let the DS
+#: progress ~14 mm during the last millimetres of the approach (2 mm: 2–4 mm); on the synthetic
+#: demos, 5 cm off mid-way, progress before rejoining within 2 mm: 5 mm 12–25 mm, 3 mm 7–16 mm,
+#: 2 mm 4.5–8.5 mm, paper's DS 49–95 mm.
+DEFAULT_RESUME_GATE = 0.002
 
 
 @dataclass(frozen=True)
