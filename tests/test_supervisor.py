@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from motion_fakes import FakeRobot, HandOperator, LinePlanner
 
+from posedyn_cli.config import load_pipeline, section
 from posedyn_cli.control.admittance import AdmittanceParams
 from posedyn_cli.control.episode import EpisodeControllers, run_episode
 from posedyn_cli.control.force_admittance import AdmittanceCParams
 from posedyn_cli.control.motion import ContactMotion, InteractionMotion, SpeedLimits
 from posedyn_cli.control.supervisor import Supervisor, SupervisorParams
+from posedyn_cli.errors import ConfigError
 
 
 def PLANNER() -> LinePlanner:
@@ -27,7 +31,7 @@ def _sup(**kw) -> Supervisor:
 
 
 def test_rules_in_order_with_events() -> None:
-    s = _sup()
+    s = _sup(release_dwell=0.0)  # the paper's rule: released at the first period below
     far = np.array([0.0, 0.0, 0.05])
     assert s.update(0.0, far, np.array([0, 0, 2.9]), Z, 0.0, False) == "reach"
     assert s.update(0.1, far, np.array([0, 0, -3.0]), Z, 2.0, False) == "execute"  # |f_z| >= 3
@@ -45,6 +49,64 @@ def test_rules_in_order_with_events() -> None:
         ("reach", "execute"), ("execute", "interact"), ("interact", "reach"), ("reach", "done")]
     assert [e.t for e in s.events] == [0.1, 0.3, 0.6, 0.7]
     assert "8.1" in s.events[1].reason
+
+
+def _interacting(**kw) -> Supervisor:
+    s = _sup(**kw)
+    assert s.update(0.0, Z, Z, np.array([0, 9.0, 0]), 0.0, False) == "interact"
+    return s
+
+
+def test_release_dwell_ignores_a_brief_dip_and_releases_a_sustained_one() -> None:
+    s = _interacting(release_dwell=0.4)
+    low, high = np.array([1.0, 0.5, 0]), np.array([1.0, 2.5, 0])
+    t = 0.02
+    for _ in range(15):  # 0.02 .. 0.30 s below the thresholds: a dip, not a release
+        assert s.update(t, Z, Z, low, 1.0, False) == "interact"
+        t += 0.02
+    assert s.update(t, Z, Z, high, 1.0, False) == "interact"  # |f_y| 2.5 N: dwell restarts
+    t += 0.02
+    start = t
+    while s.update(t, Z, Z, low, 1.0, False) == "interact":
+        t += 0.02
+        assert t < 2.0
+    assert s.subtask == "reach"
+    assert t - start == pytest.approx(0.4, abs=1e-9)  # released exactly one dwell later
+    assert [(e.source, e.target) for e in s.events] == [("reach", "interact"),
+                                                        ("interact", "reach")]
+    assert s.events[-1].t == pytest.approx(start + 0.4)
+    assert "for 0.40 s" in s.events[-1].reason
+
+
+def test_release_dwell_restarts_with_each_interaction() -> None:
+    s = _interacting(release_dwell=0.1)
+    low = np.array([0.5, 0.5, 0])
+    assert s.update(0.05, Z, Z, low, 1.0, False) == "interact"
+    assert s.update(0.16, Z, Z, low, 1.0, False) == "reach"  # 0.11 s below
+    # a dip left over from the first interaction must not shorten the second one's dwell
+    assert s.update(0.20, Z, Z, np.array([0, -8.5, 0]), 1.0, False) == "interact"
+    assert s.update(0.22, Z, Z, low, 1.0, False) == "interact"
+    assert s.update(0.30, Z, Z, low, 1.0, False) == "interact"
+    assert s.update(0.32, Z, Z, low, 1.0, False) == "reach"
+    # the x threshold alone also keeps the interaction (and restarts the dwell)
+    s = _interacting(release_dwell=0.1)
+    for k, fx in enumerate([1.0, 4.5, 1.0, 1.0, 1.0, 1.0, 1.0]):
+        sub = s.update(0.04 * (k + 1), Z, Z, np.array([fx, 0.5, 0]), 1.0, False)
+    assert sub == "reach" and s.events[-1].t == pytest.approx(0.24)  # 0.12 s + 0.1 s dwell
+
+
+def test_release_dwell_in_the_pipeline_table(tmp_path) -> None:
+    shipped = load_pipeline(Path(__file__).parents[1] / "pipelines" / "layup.toml")
+    params = section(shipped, "supervisor", SupervisorParams)
+    assert 0.3 <= params.release_dwell <= 0.5  # shipped: filtered, paper thresholds kept
+    assert (params.enter_force_y, params.release_force_x, params.release_force_y) == (8, 4, 2)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[supervisor]\nrelease_dwell = -0.1\n")
+    with pytest.raises(ConfigError, match=r"\[supervisor\]: release_dwell must be >= 0"):
+        section(load_pipeline(bad), "supervisor", SupervisorParams)
+    bad.write_text("[supervisor]\nrelease_dwell = \"long\"\n")
+    with pytest.raises(ConfigError, match="supervisor.release_dwell must be a number"):
+        section(load_pipeline(bad), "supervisor", SupervisorParams)
 
 
 def test_optional_x_threshold_and_inner_validation() -> None:
@@ -74,10 +136,10 @@ def test_safety_stops() -> None:
     assert s.subtask == "aborted" and "within 1.0 s" in s.abort_reason
 
 
-def _controllers(start: str, max_duration: float = 30.0) -> EpisodeControllers:
+def _controllers(start: str, max_duration: float = 30.0, **sup: float) -> EpisodeControllers:
     planner = LinePlanner(force=20.0, depth=0.004)
     a = AdmittanceParams(mass=(0.8, 0.8, 0.8, 0.1, 0.1, 0.1), damping=(0.4,) * 6)
-    sup = Supervisor(SupervisorParams(), planner.end, max_duration, planner.n - 1.0, start)
+    sup = Supervisor(SupervisorParams(**sup), planner.end, max_duration, planner.n - 1.0, start)
     return EpisodeControllers(ContactMotion.from_params(AdmittanceCParams(), SpeedLimits()),
                               InteractionMotion.from_params(a, SpeedLimits(0.2, 1.0)), sup)
 
@@ -101,17 +163,31 @@ def test_episode_free_start_reaches_contact_softly() -> None:
     assert a["normal_force"].max() < 2 * 20.0  # no impact over twice the desired force
 
 
-def test_episode_interaction_pull_hold_release_then_resume() -> None:
+def _pull_hold_release(**sup: float):
     hand = HandOperator(t_grab=1.0, t_move=0.5, t_release=3.0, offset=[0.0, 0.03, 0.03])
     robot = FakeRobot([0.0, 0.0, -0.0015], operator=hand)
-    log = run_episode(robot, PLANNER(), _controllers("execute"), hook=None)
-    targets = [e.target for e in log.events]
-    # with B = 0.4 the hand needs almost no force to hold the arm still, so the release
-    # rule can fire while it still holds, and the next pull-back re-enters the interaction
-    assert targets[0] == "interact" and targets[-3:] == ["reach", "execute", "done"]
+    return run_episode(robot, PLANNER(), _controllers("execute", **sup), hook=None)
+
+
+def test_episode_interaction_pull_hold_release_then_resume() -> None:
+    # the default dwell: one grab is one interaction; the hand (an undamped spring against
+    # the nearly free admittance A) lets go at 3 s and the tool lands on the surface, which
+    # cuts the dwell short, and the task resumes in contact
+    log = _pull_hold_release()
+    assert [(e.source, e.target) for e in log.events] == [
+        ("execute", "interact"), ("interact", "reach"), ("reach", "execute"),
+        ("execute", "done")]
+    release = log.events[1]
+    assert 3.0 < release.t < 3.5 and "dwell cut short" in release.reason
     a = log.arrays()
     inter = a["subtask"] == "interact"
     assert a["position"][inter, 2].max() > 0.005  # pulled off the surface
+    assert np.abs(a["normal_force"]).max() < 2 * 20.0  # no hard landing after the let-go
+    # the paper's rule without a dwell releases at the hand force's first dip under 2 N and
+    # re-enters when the reach motion pushes the tool back into the hand: the chatter
+    chatter = _pull_hold_release(release_dwell=0.0)
+    assert sum(e.target == "interact" for e in chatter.events) >= 3
+    assert chatter.final_subtask == "done"
 
 
 def test_episode_robot_error_aborts_with_message() -> None:

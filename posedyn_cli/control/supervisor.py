@@ -10,7 +10,11 @@ Rules (thresholds from the ``[supervisor]`` table; paper values in brackets):
 * reach/execute → interact when the operator force along the tool y axis exceeds
   ``enter_force_y`` [8 N] (or, if set, along x above ``enter_force_x``);
 * interact → reach when ``|f_x| < release_force_x`` [4 N] and ``|f_y| < release_force_y``
-  [2 N], after which contact is sought again with α = 0.18;
+  [2 N] have held continuously for ``release_dwell`` s (not in the paper; 0 releases at the
+  first period below the thresholds), after which contact is sought again with α = 0.18.
+  The dwell is cut short when the contact force reaches ``contact_force`` while the
+  operator force is below the thresholds: admittance A reads only the operator's wrench,
+  so a tool let go onto the mold would otherwise press on it unregulated for the dwell;
 * reach → execute when the contact force ``|f_z| ≥ contact_force`` [3 N];
 * reach/execute → done when the tool tip is within ``done_distance`` [3 mm] of the end.
 
@@ -21,6 +25,18 @@ friction forces — which S_in also sees — do not trigger an interaction; with
 ``interaction_frame`` picks the axes: ``"E"`` (tool axes, default: y is the direction of
 motion, like the sensor's own axes) or ``"B"``. The contact rule reads the normal contact
 force from S_out (``F_e,z``, eq. 7).
+
+Why a release dwell: under admittance A with the paper's damping (B = 0.4 N·s/m) the arm
+is almost free, so a hand that still holds the handle needs almost no force once the arm
+has caught up with it — holding the tool against the planner's velocity ``v`` (eq. 18
+adds it to the admittance velocity) takes only ``B·v`` ≈ 0.4 · 0.04 = 0.02 N, well inside
+the release thresholds and the sensor noise. Right after the interaction starts, the
+admittance also overshoots the hand for a period or two and the force dips through zero.
+Without a dwell each such dip is a "release": the reach controller drives the tool back
+into the hand, the force passes ``enter_force_y`` again and the run logs dozens of
+interactions per real one. A dwell filters the dips; it cannot tell a long, still hold
+from a let-go (the force sensor sees the same near-zero wrench), so a hold longer than the
+dwell ends as a release and, if the hand then resists the reach motion, a new interaction.
 
 Safety stops (each aborts the run with a message): a contact-force magnitude over
 ``max_contact_force`` [the 50 N sensor range], no progress along the demo for
@@ -57,6 +73,9 @@ class SupervisorParams:
         Optional threshold along x as well, N (the paper used y only).
     release_force_x, release_force_y : float
         The interaction ends when ``|f_x|`` and ``|f_y|`` are both below these, N (4, 2).
+    release_dwell : float
+        How long the release condition must hold without a break before the interaction
+        ends, s (not in the paper; 0 = at once). See the module docstring.
     contact_force : float
         Normal contact force that counts as contact, N (3).
     done_distance : float
@@ -83,6 +102,7 @@ class SupervisorParams:
     enter_force_x: float | None = None
     release_force_x: float = 4.0
     release_force_y: float = 2.0
+    release_dwell: float = 0.4
     contact_force: float = 3.0
     done_distance: float = 0.003
     reach_alpha: float = 0.18
@@ -109,6 +129,8 @@ class SupervisorParams:
         for name, value in positive.items():
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value}")
+        if not self.release_dwell >= 0:
+            raise ValueError(f"release_dwell must be >= 0, got {self.release_dwell}")
         if self.release_force_y >= self.enter_force_y:
             raise ValueError("release_force_y must be below enter_force_y (hysteresis)")
 
@@ -153,6 +175,7 @@ class Supervisor:
     _best_index: float = field(default=-np.inf, init=False)
     _progress_t: float = field(default=0.0, init=False)
     _planner_done_t: float | None = field(default=None, init=False)
+    _release_t: float | None = field(default=None, init=False)
 
     def __post_init__(self) -> None:
         if self.initial not in (REACH, EXECUTE):
@@ -175,6 +198,7 @@ class Supervisor:
         return self.subtask in TERMINAL
 
     def _go(self, t: float, target: str, reason: str) -> None:
+        self._release_t = None
         self.events.append(Event(float(t), self.subtask, target, reason))
         self.subtask = target
 
@@ -249,6 +273,20 @@ class Supervisor:
                     return self.subtask
             if self.subtask == REACH and abs(float(fc[2])) >= p.contact_force:
                 self._go(t, EXECUTE, f"contact |f_z| {abs(float(fc[2])):.1f} N")
-        elif self.subtask == INTERACT and fx < p.release_force_x and fy < p.release_force_y:
-            self._go(t, REACH, f"released: |f_x| {fx:.1f} N, |f_y| {fy:.1f} N")
+        elif self.subtask == INTERACT:
+            if not (fx < p.release_force_x and fy < p.release_force_y):
+                self._release_t = None
+            else:
+                if self._release_t is None:
+                    self._release_t = t
+                held = t - self._release_t
+                fz = abs(float(fc[2]))
+                if held >= p.release_dwell - 1e-9:
+                    self._go(t, REACH, f"released: |f_x| {fx:.1f} N, |f_y| {fy:.1f} N "
+                                       f"(below the release thresholds for {held:.2f} s)")
+                elif fz >= p.contact_force:
+                    # admittance A does not regulate the contact force: a tool that lands
+                    # on the mold while the hand force is low goes to the contact rules now
+                    self._go(t, REACH, f"released: |f_x| {fx:.1f} N, |f_y| {fy:.1f} N "
+                                       f"with contact |f_z| {fz:.1f} N (dwell cut short)")
         return self.subtask
