@@ -95,6 +95,29 @@ def test_release_dwell_restarts_with_each_interaction() -> None:
     assert sub == "reach" and s.events[-1].t == pytest.approx(0.24)  # 0.12 s + 0.1 s dwell
 
 
+def test_landing_on_the_mold_cuts_the_dwell_short_but_the_grab_in_contact_does_not() -> None:
+    s = _sup(release_dwell=0.4)
+    pressed, low = np.array([0, 0, 10.0]), np.array([0.5, 0.5, 0])
+    assert s.update(0.0, Z, pressed, np.array([0, 9.0, 0]), 1.0, False) == "interact"
+    # still on the mold just after the grab, the hand force dipping: no release
+    assert s.update(0.02, Z, pressed, low, 1.0, False) == "interact"
+    assert s.update(0.04, Z, np.array([0, 0, 2.0]), low, 1.0, False) == "interact"  # lifted
+    assert s.update(0.06, Z, Z, low, 1.0, False) == "interact"
+    # the tool lands again with the hand force low: released before the dwell is over
+    assert s.update(0.08, Z, np.array([0, 0, -3.5]), low, 1.0, False) == "reach"
+    assert "dwell cut short" in s.events[-1].reason and s.events[-1].t == 0.08
+    # ... and a landing while the hand still pushes (over the thresholds) is not a release
+    s = _sup(release_dwell=0.4)
+    assert s.update(0.0, Z, Z, np.array([0, 9.0, 0]), 1.0, False) == "interact"
+    assert s.update(0.02, Z, pressed, np.array([0, 3.0, 0]), 1.0, False) == "interact"
+    # the next interaction's reason says how soon after the release it came
+    s = _sup(release_dwell=0.0)
+    s.update(0.0, Z, Z, np.array([0, 9.0, 0]), 1.0, False)
+    s.update(0.1, Z, Z, low, 1.0, False)
+    assert s.update(0.35, Z, Z, np.array([0, 9.0, 0]), 1.0, False) == "interact"
+    assert "0.25 s after the last release" in s.events[-1].reason
+
+
 def test_release_dwell_in_the_pipeline_table(tmp_path) -> None:
     shipped = load_pipeline(Path(__file__).parents[1] / "pipelines" / "layup.toml")
     params = section(shipped, "supervisor", SupervisorParams)

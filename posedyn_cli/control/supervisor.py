@@ -12,9 +12,10 @@ Rules (thresholds from the ``[supervisor]`` table; paper values in brackets):
 * interact → reach when ``|f_x| < release_force_x`` [4 N] and ``|f_y| < release_force_y``
   [2 N] have held continuously for ``release_dwell`` s (not in the paper; 0 releases at the
   first period below the thresholds), after which contact is sought again with α = 0.18.
-  The dwell is cut short when the contact force reaches ``contact_force`` while the
-  operator force is below the thresholds: admittance A reads only the operator's wrench,
-  so a tool let go onto the mold would otherwise press on it unregulated for the dwell;
+  The dwell is cut short when the tool, having left contact during the interaction,
+  touches again (``|f_z| ≥ contact_force``) while the operator force is below the
+  thresholds: admittance A reads only the operator's wrench, so a tool let go onto the
+  mold would otherwise press on it unregulated for the dwell;
 * reach → execute when the contact force ``|f_z| ≥ contact_force`` [3 N];
 * reach/execute → done when the tool tip is within ``done_distance`` [3 mm] of the end.
 
@@ -176,6 +177,8 @@ class Supervisor:
     _progress_t: float = field(default=0.0, init=False)
     _planner_done_t: float | None = field(default=None, init=False)
     _release_t: float | None = field(default=None, init=False)
+    _off_contact: bool = field(default=False, init=False)
+    _last_release_t: float | None = field(default=None, init=False)
 
     def __post_init__(self) -> None:
         if self.initial not in (REACH, EXECUTE):
@@ -199,6 +202,9 @@ class Supervisor:
 
     def _go(self, t: float, target: str, reason: str) -> None:
         self._release_t = None
+        self._off_contact = False
+        if self.subtask == INTERACT:
+            self._last_release_t = float(t)
         self.events.append(Event(float(t), self.subtask, target, reason))
         self.subtask = target
 
@@ -258,7 +264,9 @@ class Supervisor:
         fx, fy = abs(float(fi[0])), abs(float(fi[1]))
         if self.subtask in (REACH, EXECUTE):
             if fy > p.enter_force_y or (p.enter_force_x is not None and fx > p.enter_force_x):
-                self._go(t, INTERACT, f"operator force |f_y| {fy:.1f} N, |f_x| {fx:.1f} N")
+                since = ("" if self._last_release_t is None else
+                         f" ({t - self._last_release_t:.2f} s after the last release)")
+                self._go(t, INTERACT, f"operator force |f_y| {fy:.1f} N, |f_x| {fx:.1f} N{since}")
                 return self.subtask
             distance = float(np.linalg.norm(np.asarray(position, float) - self.end_position))
             if distance <= p.done_distance:
@@ -274,19 +282,21 @@ class Supervisor:
             if self.subtask == REACH and abs(float(fc[2])) >= p.contact_force:
                 self._go(t, EXECUTE, f"contact |f_z| {abs(float(fc[2])):.1f} N")
         elif self.subtask == INTERACT:
+            fz = abs(float(fc[2]))
+            self._off_contact = self._off_contact or fz < p.contact_force
             if not (fx < p.release_force_x and fy < p.release_force_y):
                 self._release_t = None
             else:
                 if self._release_t is None:
                     self._release_t = t
                 held = t - self._release_t
-                fz = abs(float(fc[2]))
                 if held >= p.release_dwell - 1e-9:
                     self._go(t, REACH, f"released: |f_x| {fx:.1f} N, |f_y| {fy:.1f} N "
                                        f"(below the release thresholds for {held:.2f} s)")
-                elif fz >= p.contact_force:
+                elif self._off_contact and fz >= p.contact_force:
                     # admittance A does not regulate the contact force: a tool that lands
-                    # on the mold while the hand force is low goes to the contact rules now
+                    # on the mold (again) while the hand force is low goes to the contact
+                    # rules now; still being in contact right after the grab does not count
                     self._go(t, REACH, f"released: |f_x| {fx:.1f} N, |f_y| {fy:.1f} N "
                                        f"with contact |f_z| {fz:.1f} N (dwell cut short)")
         return self.subtask
