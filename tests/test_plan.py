@@ -156,17 +156,17 @@ def test_parse_perturbation_values() -> None:
 
 def test_resume_gate_from_fit_and_overridden_by_plan(files, tmp_path) -> None:
     model = tmp_path / "g.npz"
-    res = run(["fit", files["demo"], "-o", model, "--resume-gate", "0.004"])
+    res = run(["fit", files["demo"], "-o", model, "--resume-gate", "0.003"])
     assert res.exit_code == 0, res.output
-    assert load_model(model, {"model-ds": 1}).meta["settings"]["resume_gate"] == 0.004
-    assert load_planner(model).resume_gate == 0.004
+    assert load_model(model, {"model-ds": 1}).meta["settings"]["resume_gate"] == 0.003
+    assert load_planner(model).resume_gate == 0.003
     meta = load_model_meta(model)
     i = meta["n_samples"] // 2
     demo = read_trajectory(files["demo"])
     s = demo.positions[i] + np.array([0.0, 0.0, 0.05])
     start = ",".join(f"{v:.9f}" for v in (*s, *demo.quaternions[i]))
     progress = {}
-    for gate in ("0.004", "0"):
+    for gate in ("0.003", "0"):
         out = tmp_path / f"plan{gate}.parquet"
         res = run(["plan", model, "-o", out, "--start", start, "--resume-gate", gate])
         assert res.exit_code == 0, res.output
@@ -174,7 +174,7 @@ def test_resume_gate_from_fit_and_overridden_by_plan(files, tmp_path) -> None:
         d, _ = path_errors(demo.positions, demo.quaternions, plan.positions, plan.quaternions)
         k = int(np.argmax(d < 2e-3))
         progress[gate] = plan.data["demo_index"].to_numpy()[k] - i
-    assert progress["0.004"] < 0.5 * progress["0"]
+    assert progress["0.003"] < 0.5 * progress["0"]
     bad = tmp_path / "bad.npz"
     res = run(["fit", files["demo"], "-o", bad, "--resume-gate", "-1"])
     assert res.exit_code == 2 and "resume_gate must be finite and >= 0" in res.output

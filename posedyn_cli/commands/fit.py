@@ -50,7 +50,7 @@ def _command_line(ctx: click.Context) -> str:
               help="Force smoothing-spline parameter (default: by GCV).")
 @click.option("--resume-gate", type=float, default=DEFAULT_RESUME_GATE, show_default=True,
               help="DS: d0 (m) of the resume gate: progress along the demo is scaled by "
-                   "1/(1+(d/d0)^2) of the off-path distance d, so a displaced tool returns "
+                   "1/(1+(d/d0)^4) of the off-path distance d, so a displaced tool returns "
                    "first, then resumes; 0 = the paper's DS. Stored in the model.")
 def command(
     demo: str,

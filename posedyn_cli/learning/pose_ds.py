@@ -43,17 +43,19 @@ Resume gate (return first, then resume). With ``γ1 = v0/‖x‖`` the component
 moves at ≈ v0 whatever the off-line distance, so a tool pulled 5 cm off the path kept
 progressing while it came back and rejoined 2–3 cm further on (the reproduce interaction
 scenario). The step therefore multiplies the along-line rate, and only it, by
-``σ(d) = 1 / (1 + (d/d0)²)``, ``d = ‖x − (x·u) u‖`` the latent off-line distance and ``d0``
-``PoseDSSettings.resume_gate`` (m; ``d0 = 0`` is the DS above exactly). Writing
+``σ(d) = 1 / (1 + (d/d0)⁴)``, ``d = ‖x − (x·u) u‖`` the latent off-line distance and ``d0``
+``PoseDSSettings.resume_gate`` (m; ``d0 = 0`` is the DS above exactly). The fourth power
+(rather than ``(d/d0)²``) keeps σ ≈ 1 within the few millimetres a soft contact sits off the
+loaded demo path and still cuts the progress to < 0.01 % 5 cm off it (measurements at
+``DEFAULT_RESUME_GATE``). Writing
 ``x = s u + w`` (``w ⊥ u``): ``ṡ = −σ(‖w‖) γ1 s``, ``ẇ = −a γ1 w``. The system is still
-time-invariant and smooth (σ is a smooth function of ``‖w‖²``, σ = 1 on the line, so the
+time-invariant and smooth (σ is a rational function of ``‖w‖²``, σ = 1 on the line, so the
 demo is reproduced unchanged). It stays globally asymptotically stable: ``‖w‖`` is not
 gated and shrinks monotonically at the rate ``a γ1 ≥ a v0/‖x(0)‖`` (‖x‖ never grows), i.e.
 at least exponentially and as fast as without the gate; ``|s|`` shrinks monotonically at the
 rate ``σ γ1 > 0``, and once ``‖w‖ ≪ d0`` (σ → 1) it converges as on the line; with
 ``V = s² + ‖w‖²``, ``V̇ = −2 γ1 (σ s² + a ‖w‖²) < 0`` for ``x ≠ 0``. A 5 cm pull with
-``d0 = 2`` mm (the default) cuts the progress rate below 1 % until the tool is back within
-a few d0.
+``d0 = 4`` mm (the default) the progress rate is 1/2 at 4 mm, 1/17 at 8 mm.
 """
 
 from __future__ import annotations
@@ -108,13 +110,15 @@ DONE_TOLERANCE = 0.003
 #: ... and within this angle of the end orientation, rad (the paper checks position only;
 #: the orientation test keeps a rollout from stopping while the tool is still turning).
 DONE_ANGLE = math.radians(1.0)
-#: Default resume gate d0, m: progress at 1/2 its rate 2 mm off the path, 1/5 at 4 mm, 1 % at
-#: 2 cm; 1 % slower at 0.2 mm (in-contact tracking error in the cell). In the cell the contact
-#: force reaches 3 N 3–4 mm short of the loaded demo path, so d0 = 5 mm still let the DS
-#: progress ~14 mm during the last millimetres of the approach (2 mm: 2–4 mm); on the synthetic
-#: demos, 5 cm off mid-way, progress before rejoining within 2 mm: 5 mm 12–25 mm, 3 mm 7–16 mm,
-#: 2 mm 4.5–8.5 mm, paper's DS 49–95 mm.
-DEFAULT_RESUME_GATE = 0.002
+#: Default resume gate d0, m (σ = 1/(1 + (d/d0)⁴)): progress at 94 % of its rate 2 mm off the
+#: path, 1/2 at 4 mm, 6 % at 8 mm. In the cell the tool sits 2–4 mm short of the loaded demo
+#: path at the reach force (α·F ≈ 2 N) and first reaches 3 N there. Measured (4 repeats,
+#: interaction / free-start): (d/d0)² with d0 = 5 mm let the DS progress ~14 mm during the last
+#: millimetres of the approach; with d0 = 2 mm first resumes 15–27 mm and free-start took 3 s
+#: longer (crawling at ~2 N, σ ≈ 0.3); (d/d0)⁴, d0 = 4 mm: first resumes 0–21 mm, second
+#: −2 mm, free-start +1 s; paper's DS 27–49 mm and 9–27 mm. Synthetic demos, 5 cm off mid-way,
+#: progress before rejoining within 2 mm: 8–17 mm (paper's DS 49–95 mm).
+DEFAULT_RESUME_GATE = 0.004
 
 
 @dataclass(frozen=True)
@@ -133,7 +137,7 @@ class PoseDSSettings:
         Smoothing parameter of the force spline (None: by GCV).
     resume_gate : float
         d0 ≥ 0, m, of the resume gate (see the module docstring): the along-line progress is
-        scaled by ``1 / (1 + (d/d0)²)`` of the latent off-line distance d; 0 disables it (the
+        scaled by ``1 / (1 + (d/d0)⁴)`` of the latent off-line distance d; 0 disables it (the
         paper's DS). Model files written before this setting existed get the default.
     """
 

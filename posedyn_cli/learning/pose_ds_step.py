@@ -123,7 +123,7 @@ def step_kernel(
 
     ``lam`` holds the warm starts of the inverse map and is updated in place; the result is
     written to ``out`` (layout ``OUT_*``). ``gate`` is the resume gate ``d0`` in latent
-    (scaled) units: the progress along the line is multiplied by ``1 / (1 + (d/d0)²)``, ``d``
+    (scaled) units: the progress along the line is multiplied by ``1 / (1 + (d/d0)⁴)``, ``d``
     the latent off-line distance (0 disables it; see ``PoseDSSettings.resume_gate``).
     """
     qa = np.empty(4)
@@ -153,7 +153,7 @@ def step_kernel(
     ww = w0 * w0 + w1 * w1 + w2 * w2
     nx = math.sqrt(s * s + ww)
     # resume gate: return first, then resume (sigma = 1 on the line, -> 0 far off it)
-    sigma = 1.0 / (1.0 + ww / (gate * gate)) if gate > 0.0 else 1.0
+    sigma = 1.0 / (1.0 + (ww / (gate * gate)) ** 2) if gate > 0.0 else 1.0
     if nx >= x1_norm / (g1_coef.shape[1]):
         # gamma1 = v0 / |x|: speed v0 on the line, off-line points return a times faster
         c = v0 / nx * dt
