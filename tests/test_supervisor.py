@@ -78,6 +78,19 @@ def test_release_dwell_ignores_a_brief_dip_and_releases_a_sustained_one() -> Non
     assert "for 0.40 s" in s.events[-1].reason
 
 
+def test_release_pending_only_while_the_dwell_runs() -> None:
+    s = _interacting(release_dwell=0.4)
+    assert not s.release_pending  # the hand force is above the thresholds
+    s.update(0.02, Z, Z, np.array([1.0, 0.5, 0]), 1.0, False)
+    assert s.release_pending  # below them: the arm stops coasting on admittance A
+    s.update(0.04, Z, Z, np.array([1.0, 2.5, 0]), 1.0, False)
+    assert not s.release_pending  # the hand pushes again
+    t = 0.06
+    while s.update(t, Z, Z, np.array([1.0, 0.5, 0]), 1.0, False) == "interact":
+        t += 0.02
+    assert not s.release_pending  # released: no longer interacting
+
+
 def test_release_dwell_restarts_with_each_interaction() -> None:
     s = _interacting(release_dwell=0.1)
     low = np.array([0.5, 0.5, 0])
@@ -193,15 +206,17 @@ def _pull_hold_release(**sup: float):
 
 
 def test_episode_interaction_pull_hold_release_then_resume() -> None:
-    # the default dwell: one grab is one interaction; the hand (an undamped spring against
-    # the nearly free admittance A) lets go at 3 s and the tool lands on the surface, which
-    # cuts the dwell short, and the task resumes in contact
+    # the default dwell: one grab is one interaction. The hand (an undamped spring against
+    # the nearly free admittance A) moves the tool until 1.5 s, holds still, lets go at 3 s.
+    # Once its force stays under the release thresholds the arm no longer coasts on
+    # admittance A, so a still hold and a let-go look alike: the dwell ends the interaction
+    # during the hold or right after the let-go, never before the hand stopped moving
     log = _pull_hold_release()
     assert [(e.source, e.target) for e in log.events] == [
         ("execute", "interact"), ("interact", "reach"), ("reach", "execute"),
         ("execute", "done")]
     release = log.events[1]
-    assert 3.0 < release.t < 3.5 and "dwell cut short" in release.reason
+    assert 1.5 + 0.4 <= release.t < 3.5 and "released" in release.reason
     a = log.arrays()
     inter = a["subtask"] == "interact"
     assert a["position"][inter, 2].max() > 0.005  # pulled off the surface

@@ -168,6 +168,11 @@ def run_episode(
         if sup.finished:
             cmd_p, cmd_q, dvz = state.position, state.quaternion, 0.0
         elif sub == INTERACT:
+            if sup.release_pending:
+                # the hand force is below the release thresholds: admittance A does not
+                # coast on the hand's last velocity (M/B = 2 s) while the dwell confirms
+                # the release; the arm moves with the planner alone (eq. 18, ξ̇_ch = 0)
+                interaction.reset()
             cmd = interaction.command(base_p, base_q, step, op_b, dt)
             cmd_p, cmd_q, dvz = cmd.position, cmd.quaternion, 0.0
         else:
