@@ -233,3 +233,13 @@ def test_episode_robot_error_aborts_with_message() -> None:
     log = run_episode(robot, PLANNER(), _controllers("execute"))
     assert log.aborted and "speed" in log.abort_reason
     assert log.events[-1].target == "aborted"
+
+
+def test_reach_force_floor_applies_outside_execution_only() -> None:
+    s = _sup(reach_force_floor=4.5)
+    assert s.desired_force_for("reach", 10.0) == pytest.approx(4.5)  # 0.18 * 10 = 1.8 N
+    assert s.desired_force_for("reach", 40.0) == pytest.approx(0.18 * 40.0)
+    assert s.desired_force_for("execute", 2.0) == pytest.approx(2.0)  # no floor in contact
+    assert _sup(reach_force_floor=0.0).desired_force_for("reach", 10.0) == pytest.approx(1.8)
+    with pytest.raises(ValueError, match="reach_force_floor"):
+        _sup(reach_force_floor=-1.0)

@@ -160,8 +160,9 @@ def run_episode(
                 contact.reset(contact.admittance.rate)
         # the last row (a terminal state) keeps the α and subtask it was reached in
         row_subtask = sub if not sup.finished else (DONE if sub == DONE else before)
-        alpha = sup.alpha_for(before if sup.finished else sub)
-        fd = alpha * planner.desired_force(step.demo_index)
+        active = before if sup.finished else sub
+        alpha = sup.alpha_for(active)
+        fd = sup.desired_force_for(active, planner.desired_force(step.demo_index))
         if (command_base == "measured" or sub != before
                 or float(np.linalg.norm(base_p - state.position)) > rebase_distance):
             base_p, base_q = np.array(state.position, float), np.array(state.quaternion, float)

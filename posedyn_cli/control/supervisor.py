@@ -86,6 +86,12 @@ class SupervisorParams:
         Normal contact force that counts as contact, N (3).
     done_distance : float
         Distance of the tool tip to the end point that counts as done, m (0.003).
+    reach_force_floor : float
+        Lowest desired force while reaching contact, N (not in the paper; 0 turns it off).
+        The reach force ``α·F_demo`` (α = 0.18) must exceed ``contact_force`` for the
+        reach to end by the contact rule; with the paper's demo forces it did, with a demo
+        that presses 5–12 N it is 0.9–2.2 N and the tool slides along the mold in "reach",
+        touching at 1–2.7 N, never counted as in contact. Default 1.5 × 3 N.
     reach_alpha, execute_alpha : float
         α of eq. 13 while reaching and while executing (0.18, 1).
     interaction_wrench : {"operator", "inner"}
@@ -113,6 +119,7 @@ class SupervisorParams:
     done_distance: float = 0.003
     reach_alpha: float = 0.18
     execute_alpha: float = 1.0
+    reach_force_floor: float = 4.5
     interaction_wrench: str = "operator"
     interaction_frame: str = "E"
     max_contact_force: float = 50.0
@@ -135,6 +142,8 @@ class SupervisorParams:
         for name, value in positive.items():
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value}")
+        if not self.reach_force_floor >= 0:
+            raise ValueError(f"reach_force_floor must be >= 0, got {self.reach_force_floor}")
         if not self.release_dwell >= 0:
             raise ValueError(f"release_dwell must be >= 0, got {self.release_dwell}")
         if self.release_force_y >= self.enter_force_y:
@@ -199,6 +208,17 @@ class Supervisor:
     def alpha_for(self, subtask: str) -> float:
         """α of eq. 13 in a given subtask."""
         return self.params.execute_alpha if subtask == EXECUTE else self.params.reach_alpha
+
+    def desired_force_for(self, subtask: str, demo_force: float) -> float:
+        """Desired normal force (eq. 13, N) in a subtask from the demo force at the pose.
+
+        ``α · F_demo``, raised to ``reach_force_floor`` outside execution so that a
+        reach can always end by the contact rule.
+        """
+        fd = self.alpha_for(subtask) * float(demo_force)
+        if subtask != EXECUTE:
+            fd = max(fd, self.params.reach_force_floor)
+        return fd
 
     @property
     def release_pending(self) -> bool:
