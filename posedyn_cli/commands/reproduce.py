@@ -70,10 +70,19 @@ def command(pipeline: Path, model: Path | None, demo: Path, planner: str, scenar
             if t - bar.n >= 0.5:
                 bar.update(t - bar.n)
 
+    on_done = None
+    if show and repeats > 1:
+        from tqdm import tqdm
+
+        bar = tqdm(total=repeats, unit="run", desc=f"{planner}/{scenario}", leave=False)
+
+        def on_done() -> None:
+            bar.update(1)
+
     try:
         result = reproduce(pipeline, demo, model, planner, scenario, output, seed=seed,
                            repeats=repeats, control_period=control_period, jobs=jobs,
-                           progress=callback, command=command_line())
+                           progress=callback, command=command_line(), on_repeat_done=on_done)
     finally:
         if bar is not None:
             bar.close()

@@ -29,7 +29,7 @@ import numpy as np
 from posedyn_cli.config import load_pipeline, section
 from posedyn_cli.errors import ConfigError
 from posedyn_cli.geometry.mold import MoldConfig
-from posedyn_cli.io.atomic import atomic_path
+from posedyn_cli.io.atomic import atomic_directory, atomic_path
 from posedyn_cli.io.run_dir import RunInfo, file_sha256, write_run_dir
 from posedyn_cli.io.trajectory import read_trajectory
 from posedyn_cli.stages.reproduce_config import load_reproduce_settings
@@ -127,7 +127,7 @@ def reproduce(
     pipeline: Path, demo: Path, model: Path | None, planner: str, scenario: str, out: Path,
     seed: int = 0, repeats: int = 1, control_period: float | None = None,
     jobs: int | None = None, progress: Callable[[float], None] | None = None,
-    command: str | None = None,
+    command: str | None = None, on_repeat_done: Callable[[], None] | None = None,
 ) -> ReproduceResult:
     """Run the reproduction(s) and write the run directory (or one per repeat).
 
@@ -155,6 +155,8 @@ def reproduce(
         Called with the simulated time (s) of a single run.
     command : str, optional
         The command line, stored in the run's metadata.
+    on_repeat_done : callable, optional
+        Called once per finished repeat (``repeats > 1``), e.g. to advance a progress bar.
 
     Raises
     ------
@@ -178,20 +180,28 @@ def reproduce(
         aborted = ([f"{path}: {outcome.abort_reason}"] if outcome.end_state == "aborted"
                    else [])
         return ReproduceResult([path], [metrics], aborted)
-    out.mkdir(parents=True, exist_ok=True)
-    tasks = [(replace(request, seed=seed + k, vary=True), out / f"rep-{k:02d}", command)
-             for k in range(repeats)]
     workers = max(1, min(repeats, jobs or os.cpu_count() or 1))
-    if workers == 1:
-        results = [_one(t) for t in tasks]
-    else:
-        ctx = multiprocessing.get_context("spawn" if sys.platform == "darwin" else "fork")
-        with ctx.Pool(workers) as pool:
-            results = pool.map(_one, tasks, chunksize=1)
-    dirs = [r[0] for r in results]
-    metrics = [r[1] for r in results]
-    aborted = [f"{r[0]}: {r[2]}" for r in results if r[2] is not None]
-    _write_summary(out / "repeats.json", request, dirs, metrics)
+    # the repeats directory is replaced whole: no rep-XX of an earlier, longer run lingers
+    with atomic_directory(out) as tmp:
+        tasks = [(replace(request, seed=seed + k, vary=True), tmp / f"rep-{k:02d}", command)
+                 for k in range(repeats)]
+        results = []
+        if workers == 1:
+            for task in tasks:
+                results.append(_one(task))
+                if on_repeat_done is not None:
+                    on_repeat_done()
+        else:
+            ctx = multiprocessing.get_context("spawn" if sys.platform == "darwin" else "fork")
+            with ctx.Pool(workers) as pool:
+                for r in pool.imap(_one, tasks, chunksize=1):
+                    results.append(r)
+                    if on_repeat_done is not None:
+                        on_repeat_done()
+        dirs = [out / r[0].name for r in results]
+        metrics = [r[1] for r in results]
+        aborted = [f"{out / r[0].name}: {r[2]}" for r in results if r[2] is not None]
+        _write_summary(tmp / "repeats.json", request, dirs, metrics)
     return ReproduceResult(dirs, metrics, aborted)
 
 
