@@ -26,12 +26,15 @@ _FILE = click.Path(dir_okay=False, path_type=Path)
                    "with a diff when a metric is out of tolerance.")
 @click.option("--write-golden", type=_FILE, default=None,
               help="Write a golden-metrics TOML from these runs, tolerances from their spread.")
+@click.option("--golden-rows", type=click.Choice(["all", "present"]), default="all",
+              help="With --golden: 'all' fails golden rows that have no runs; 'present' checks "
+                   "only the planner x scenario rows these runs cover.")
 @click.option("--spread-factor", type=click.FloatRange(min=0, min_open=True), default=3.0,
               help="With --write-golden: tolerance = max(factor x std over runs, per-metric "
                    "floor, 2 % of the value).")
 def command(run_dirs: tuple[Path, ...], output: Path, csv_path: Path | None,
             parquet_path: Path | None, golden: Path | None, write_golden: Path | None,
-            spread_factor: float) -> None:
+            golden_rows: str, spread_factor: float) -> None:
     """Compare run directories of `posedyn reproduce`: one row per planner x scenario.
 
     A RUN_DIR of `reproduce --repeats N` (holding rep-XX run directories) stands for all
@@ -42,7 +45,8 @@ def command(run_dirs: tuple[Path, ...], output: Path, csv_path: Path | None,
     if golden is not None and write_golden is not None:
         raise click.UsageError("give either --golden (check) or --write-golden (make), not both")
     result = compare_runs(run_dirs, output, csv=csv_path, parquet=parquet_path, golden=golden,
-                          write_golden_to=write_golden, spread_factor=spread_factor)
+                          write_golden_to=write_golden, spread_factor=spread_factor,
+                          golden_only_present=golden_rows == "present")
     click.echo(result.table_markdown)
     click.echo(f"\nwrote {output}" + "".join(f", {p}" for p in (csv_path, parquet_path) if p))
     if result.golden_written is not None:
@@ -55,6 +59,6 @@ def command(run_dirs: tuple[Path, ...], output: Path, csv_path: Path | None,
             n = len(report.failures) + len(report.missing_rows)
             raise DataError(
                 f"{n} golden check(s) failed against {golden}; if the change is intended, "
-                f"regenerate it from runs of the new code: posedyn compare RUN_DIR... "
-                f"-o {output} --write-golden {golden}"
+                f"regenerate it from runs of the new code: `make golden-update` (the full "
+                f"chain, then posedyn compare RUN_DIR... -o {output} --write-golden {golden})"
             )

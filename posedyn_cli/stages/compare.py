@@ -372,8 +372,13 @@ def golden_rows(rows: Sequence[Row], spread_factor: float) -> list[GoldenRow]:
     return out
 
 
-def check_golden(rows: Sequence[Row], golden: GoldenFile, pipeline_sha256: str) -> GoldenReport:
-    """Check every expectation of the golden file against the measured rows."""
+def check_golden(rows: Sequence[Row], golden: GoldenFile, pipeline_sha256: str,
+                 only_present: bool = False) -> GoldenReport:
+    """Check every expectation of the golden file against the measured rows.
+
+    With ``only_present`` the golden rows that have no runs are noted, not failed (to check
+    one planner × scenario on its own).
+    """
     report = GoldenReport(path=golden.path)
     gsha = golden.meta.get("pipeline_sha256")
     if gsha and gsha != pipeline_sha256:
@@ -383,7 +388,10 @@ def check_golden(rows: Sequence[Row], golden: GoldenFile, pipeline_sha256: str) 
     for g in golden.rows:
         row = measured.get((g.planner, g.scenario))
         if row is None:
-            report.missing_rows.append((g.planner, g.scenario))
+            if only_present:
+                report.notes.append(f"no runs of {g.planner} / {g.scenario}: not checked")
+            else:
+                report.missing_rows.append((g.planner, g.scenario))
             continue
         for name, e in g.metrics.items():
             report.checks.append(GoldenCheck(g.planner, g.scenario, name,
@@ -418,6 +426,7 @@ def compare_runs(
     golden: str | Path | None = None,
     write_golden_to: str | Path | None = None,
     spread_factor: float = 3.0,
+    golden_only_present: bool = False,
 ) -> Comparison:
     """Read run directories, write the comparison files and check or write golden metrics.
 
@@ -435,6 +444,8 @@ def compare_runs(
         decides the exit code).
     write_golden_to : path-like, optional
         Write a golden-metrics file from these runs instead.
+    golden_only_present : bool
+        Check only the golden rows that these runs cover (the others are noted).
     spread_factor : float
         Tolerance = max(spread_factor × std over runs, per-metric floor, 2 % of |mean|).
 
@@ -475,7 +486,8 @@ def compare_runs(
                         table_markdown=results_table(rows) + "\n\n" + aborted_table(rows),
                         frame=frame)
     if gfile is not None:
-        result.golden = check_golden(rows, gfile, runs[0].pipeline_sha256)
+        result.golden = check_golden(rows, gfile, runs[0].pipeline_sha256,
+                                     only_present=golden_only_present)
     if write_golden_to is not None:
         stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
         result.golden_written = write_golden(
