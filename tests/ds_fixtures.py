@@ -10,13 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 from posedyn_cli.geometry.quaternion import (
-    angular_distance,
     make_continuous,
     quat_from_rotvec,
     quat_mul,
     quat_normalize,
-    quat_slerp,
 )
+from posedyn_cli.metrics import path_errors as metrics_path_errors
 
 DT = 0.02
 
@@ -93,20 +92,8 @@ def path_errors(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Errors to the demo path (DESIGN.md §7): distance to the polyline, m, and angle, rad.
 
-    For each query point the nearest point on all polyline segments is found; the
-    orientation error is the angle to the demo orientation slerped at that point.
+    The demo comes first here (as the tests read best); the project's
+    :func:`posedyn_cli.metrics.path_errors` does the work.
     """
-    a = demo_pos[:-1]
-    d = demo_pos[1:] - a
-    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-300)
-    dist = np.empty(len(pos))
-    ang = np.empty(len(pos))
-    for i, p in enumerate(pos):
-        u = np.clip(np.einsum("ij,ij->i", p - a, d) / dd, 0.0, 1.0)
-        near = a + u[:, None] * d
-        r = np.linalg.norm(near - p, axis=1)
-        j = int(np.argmin(r))
-        dist[i] = r[j]
-        qd = quat_slerp(demo_quat[j], demo_quat[j + 1], u[j])
-        ang[i] = angular_distance(qd, quat[i])
-    return dist, ang
+    d, a, _ = metrics_path_errors(pos, quat, demo_pos, demo_quat)
+    return d, a
