@@ -90,7 +90,7 @@ class SupervisorParams:
         Lowest desired force while reaching contact, N (not in the paper; 0 turns it off).
         The reach force ``α·F_demo`` (α = 0.18) must exceed ``contact_force`` for the
         reach to end by the contact rule; with the paper's demo forces it did, with a demo
-        that presses 5–12 N it is 0.9–2.2 N and the tool slides along the mold in "reach",
+        that presses 5–18 N it is 0.9–3.2 N and the tool slides along the mold in "reach",
         touching at 1–2.7 N, never counted as in contact. Default 1.5 × 3 N.
     reach_alpha, execute_alpha : float
         α of eq. 13 while reaching and while executing (0.18, 1).
