@@ -148,6 +148,7 @@ class OfflinePlanner:
         self.force = force
         self.goal_tolerance = float(goal_tolerance)
         self._time = 0.0
+        self._at_time = self.reference(0.0)  # the reference at ``_time``, reused by step
 
     @classmethod
     def from_demo(cls, demo: Trajectory, goal_tolerance: float = GOAL_TOLERANCE) -> OfflinePlanner:
@@ -181,6 +182,7 @@ class OfflinePlanner:
         own start.
         """
         self._time = 0.0
+        self._at_time = self.reference(0.0)
 
     def step(self, position: np.ndarray, quaternion: np.ndarray, dt: float) -> PlannerStep:
         """Advance the clock by ``dt`` and return the demo's motion over that period.
@@ -203,9 +205,9 @@ class OfflinePlanner:
         """
         if not dt > 0.0:
             raise ValueError(f"dt must be > 0, got {dt}")
-        p0, q0, _ = self.reference(self._time)
+        p0, q0, _ = self._at_time
         self._time += dt
-        p1, q1, index = self.reference(self._time)
+        self._at_time = p1, q1, index = self.reference(self._time)
         v = (p1 - p0) / dt
         w = rotvec_from_quat(quat_mul(q1, quat_conj(q0))) / dt
         offset = np.asarray(position, dtype=np.float64) - self.positions[-1]
