@@ -47,13 +47,18 @@ def test_import_converts_pose_and_wrench(tmp_path):
     assert res.exit_code == 0, res.output
     tr = read_trajectory(out, kinds=("demo",))
     assert tr.meta["source"] == "robot"
-    assert tr.wrench_frame == "B"
+    assert tr.wrench_frame == "E"
     np.testing.assert_allclose(tr.t, t - t[0], atol=1e-9)
     np.testing.assert_allclose(tr.positions, pos, atol=1e-12)
     q = rot.as_quat()[:, [3, 0, 1, 2]]
     dots = np.abs(np.sum(q * tr.quaternions, axis=1))
     np.testing.assert_allclose(dots, 1.0, atol=1e-9)
-    np.testing.assert_allclose(tr.wrench, force, atol=1e-12)
+    # F_e in {E}: minus UR's external wrench (base axes), rotated into the tool axes
+    np.testing.assert_allclose(tr.wrench[:, :3], -rot.inv().apply(force[:, :3]), atol=1e-12)
+    np.testing.assert_allclose(tr.wrench[:, 3:], -rot.inv().apply(force[:, 3:]), atol=1e-12)
+    # hand-worked: the tool points down (180° about x), UR reads the mold pushing back up
+    # (+5 N along z_B): the tool presses with +5 N along its own z axis
+    np.testing.assert_allclose(tr.wrench[0, :3], [-1.0, -2.0, 5.0], atol=1e-12)
 
 
 def test_tool_offset_moves_pose_and_torque_to_the_tip(tmp_path):
@@ -69,8 +74,9 @@ def test_tool_offset_moves_pose_and_torque_to_the_tip(tmp_path):
     q = (rot * Rotation.from_rotvec([0, 0, 0.5])).as_quat()[:, [3, 0, 1, 2]]
     np.testing.assert_allclose(np.abs(np.sum(q * tr.quaternions, axis=1)), 1.0, atol=1e-9)
     lever = tip - pos
-    np.testing.assert_allclose(tr.wrench[:, 3:], force[:, 3:] - np.cross(lever, force[:, :3]),
-                               atol=1e-12)
+    tau_tip_b = force[:, 3:] - np.cross(lever, force[:, :3])
+    q_tip = rot * Rotation.from_rotvec([0, 0, 0.5])
+    np.testing.assert_allclose(tr.wrench[:, 3:], -q_tip.inv().apply(tau_tip_b), atol=1e-12)
     assert tr.meta["tool_offset"] == [0.0, 0.0, 0.1, 0.0, 0.0, 0.5]
 
 
@@ -105,3 +111,16 @@ def test_bad_values_and_options(tmp_path):
     res = CliRunner().invoke(cli, ["import-rtde", str(tmp_path / "none.csv"), "-o", str(out)])
     assert res.exit_code == 1 and "no such file" in res.output
     assert not out.exists()
+
+
+def test_an_imported_recording_fits_and_plans(tmp_path):
+    csv = tmp_path / "rec.csv"
+    write_rtde_csv(csv, n=200)
+    demo = tmp_path / "demo.parquet"
+    model = tmp_path / "ds.npz"
+    runner = CliRunner()
+    assert runner.invoke(cli, ["import-rtde", str(csv), "-o", str(demo)]).exit_code == 0
+    res = runner.invoke(cli, ["fit", str(demo), "-o", str(model)])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(cli, ["plan", str(model), "-o", str(tmp_path / "plan.parquet")])
+    assert res.exit_code == 0 and "reached the end" in res.output, res.output

@@ -22,6 +22,7 @@ import pandas as pd
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.quaternion import (
     make_continuous,
+    quat_conj,
     quat_from_rotvec,
     quat_mul,
     quat_rotate,
@@ -100,11 +101,18 @@ def import_rtde(csv: str | Path, output: str | Path, tool_offset: np.ndarray | N
     q = make_continuous(quat_mul(q_tcp, quat_from_rotvec(off[3:])))
     out = pose_frame(t - t[0], pos, q)
     if has_force:
+        # UR's actual_TCP_force is the external wrench on the tool in base axes about the
+        # TCP (a push along -z_B reads fz < 0). The demo stores the contact wrench F_e of
+        # eq. 7: the tool's action on the environment (its negative), about the tip, in {E}
+        # axes, so that a press along the tool axis gives fz > 0 as in a simulated demo 2.
         w = df[list(FORCE_COLUMNS)].to_numpy()
         lever = pos - pose[:, :3]  # TCP → tip, {B}
-        out["fx"], out["fy"], out["fz"] = w[:, 0], w[:, 1], w[:, 2]
-        tau = w[:, 3:] - np.cross(lever, w[:, :3])  # torque about the tip
-        out["tx"], out["ty"], out["tz"] = tau[:, 0], tau[:, 1], tau[:, 2]
+        tau = w[:, 3:] - np.cross(lever, w[:, :3])  # torque about the tip, {B}
+        q_inv = quat_conj(q)
+        f_e = -quat_rotate(q_inv, w[:, :3])
+        tau_e = -quat_rotate(q_inv, tau)
+        out["fx"], out["fy"], out["fz"] = f_e[:, 0], f_e[:, 1], f_e[:, 2]
+        out["tx"], out["ty"], out["tz"] = tau_e[:, 0], tau_e[:, 1], tau_e[:, 2]
     meta = {
         "source": "robot",
         "robot": "UR e-series (ur_rtde file recording)",
@@ -112,9 +120,10 @@ def import_rtde(csv: str | Path, output: str | Path, tool_offset: np.ndarray | N
         "input": str(csv),
         "tool_offset": off.tolist(),
         "start_timestamp": float(t[0]),
-        "wrench": ("actual_TCP_force in {B} (UR's convention), moved to the tool tip"
+        "wrench": ("contact wrench F_e in {E} about the tip: minus actual_TCP_force (UR's "
+                   "external wrench in {B}), moved to the tip and rotated into tool axes"
                    if has_force else "none in the recording"),
     }
     path = write_trajectory(output, out, kind="demo", meta=meta,
-                            wrench_frame="B" if has_force else None)
+                            wrench_frame="E" if has_force else None)
     return ImportResult(path, len(out), float(t[-1] - t[0]))
