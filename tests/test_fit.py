@@ -117,3 +117,34 @@ def test_missing_demo_and_bad_settings(tmp_path) -> None:
     res = CliRunner().invoke(cli, ["fit", str(demo), "-o", str(out), "--match-beta", "2"])
     assert res.exit_code == 2 and "beta must be in (0, 1]" in res.output
     assert not out.exists()
+
+
+def test_force_lam_is_checked_and_used_by_both_methods(tmp_path) -> None:
+    demo = write_demo(tmp_path / "demo.parquet", n=200)
+    out = tmp_path / "m.npz"
+    res = CliRunner().invoke(cli, ["fit", str(demo), "-o", str(out), "--force-lam", "-1"])
+    assert res.exit_code == 2 and "--force-lam" in res.output and not out.exists()
+    from posedyn_cli.learning.models import load_planner
+
+    smooth = {}
+    for method in ("ds", "dmp"):
+        for lam in ("1e-6", "10"):
+            path = tmp_path / f"{method}-{lam}.npz"
+            assert run(["fit", str(demo), "-o", str(path), "--method", method,
+                        "--force-lam", lam]).exit_code == 0
+            planner = load_planner(path)
+            smooth[method, lam] = np.array([planner.desired_force(i) for i in range(200)])
+    for method in ("ds", "dmp"):  # a larger lam gives a smoother force, for the DS and DMP
+        rough, flat = smooth[method, "1e-6"], smooth[method, "10"]
+        assert np.std(np.diff(flat)) < 0.5 * np.std(np.diff(rough))
+    assert np.allclose(smooth["ds", "10"], smooth["dmp", "10"])
+
+
+def test_a_reference_file_is_not_a_demo(tmp_path) -> None:
+    t, p, q, _ = make_demo("wave", n=100, seed=4)
+    z = np.zeros(len(t))
+    ref = write_trajectory(tmp_path / "ref.parquet",
+                           pose_frame(t, p, q, nx=z, ny=z, nz=z + 1, surface_distance=z),
+                           kind="reference")
+    res = CliRunner().invoke(cli, ["fit", str(ref), "-o", str(tmp_path / "m.npz")])
+    assert res.exit_code == 1 and "file kind is 'reference'" in res.output

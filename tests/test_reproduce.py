@@ -18,6 +18,7 @@ from click.testing import CliRunner
 from reproduce_fixtures import make_demo, make_models, make_pipeline
 
 from posedyn_cli.cli import cli
+from posedyn_cli.io.trajectory import read_trajectory, write_trajectory
 from posedyn_cli.viz.rerun_log import read_rrd_summary
 
 TEST_PULL = """
@@ -196,3 +197,18 @@ def test_repeats_with_a_wrong_model_leave_no_directory(data, tmp_path) -> None:
     res = _run(data, out, "ds", "nominal", "--repeats", "2", model="dmp")
     assert res.exit_code == 2 and "needs a model-ds file" in res.output
     assert not out.exists()
+
+
+def test_a_model_without_force_is_refused(data, tmp_path) -> None:
+    demo = read_trajectory(data["demo"])
+    bare = tmp_path / "bare.parquet"
+    write_trajectory(bare, demo.data[["t", "x", "y", "z", "qw", "qx", "qy", "qz"]], kind="demo")
+    model = tmp_path / "bare.npz"
+    res = CliRunner().invoke(cli, ["fit", str(bare), "-o", str(model)])
+    assert res.exit_code == 0, res.output
+    out = tmp_path / "run"
+    res = CliRunner().invoke(cli, ["reproduce", "--pipeline", str(data["pipeline"]), "--demo",
+                                   str(data["demo"]), "--model", str(model), "--planner", "ds",
+                                   "--scenario", "nominal", "-o", str(out)])
+    assert res.exit_code == 1 and "holds no demonstrated force" in res.output
+    assert str(model) in res.output and not out.exists()

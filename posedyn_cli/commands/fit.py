@@ -46,8 +46,8 @@ def _command_line(ctx: click.Context) -> str:
               help="DS: orientation gain beta < 0 of the latent DS, 1/s.")
 @click.option("--p-ratio", type=float, default=20.0,
               help="DS: a in P = R diag(-1,-a,-a) R^T (pull onto the demo line a times faster).")
-@click.option("--force-lam", type=float, default=None,
-              help="Force smoothing-spline parameter (default: by GCV).")
+@click.option("--force-lam", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Force smoothing-spline parameter, > 0 (default: by GCV); DS and DMP.")
 @click.option("--resume-gate", type=float, default=DEFAULT_RESUME_GATE, show_default=True,
               help="DS: d0 (m) of the resume gate: progress along the demo is scaled by "
                    "1/(1+(d/d0)^4) of the off-path distance d, so a displaced tool returns "

@@ -62,9 +62,8 @@ from posedyn_cli.geometry.quaternion import (
 )
 from posedyn_cli.io.model_file import ModelFile, save_model
 from posedyn_cli.io.trajectory import Trajectory
-from posedyn_cli.learning.force_profile import ForceProfile
+from posedyn_cli.learning.force_profile import ForceProfile, demo_force_profile
 from posedyn_cli.learning.planner import PlannerStep
-from posedyn_cli.learning.playback import demo_force_profile
 
 MODEL_KIND = "model-dmp"
 MODEL_VERSION = 1
@@ -259,6 +258,8 @@ def fit_dmp(
     alpha_y: float | None = None,
     beta_y: float | None = None,
     regularization: float = 0.0,
+    force_lam: float | None = None,
+    path: str | Path | None = None,
 ) -> DmpFit:
     """Fit a DMP to a pose demonstration.
 
@@ -277,6 +278,10 @@ def fit_dmp(
         Spring gain (default ``alpha_y / 4``: critically damped).
     regularization : float
         Ridge coefficient of the weight regression (≥ 0).
+    force_lam : float, optional
+        Smoothing parameter of the demo force's spline (``None``: by GCV), as for the DS.
+    path : path-like, optional
+        The demo's file, named in error messages.
 
     Returns
     -------
@@ -335,7 +340,7 @@ def fit_dmp(
         demo_t=t,
         demo_positions=positions.copy(),
         demo_quaternions=quaternions,
-        force=demo_force_profile(demo),
+        force=demo_force_profile(demo, lam=force_lam, path=path),
     )
     pos, quat = fit.planner().rollout(positions[0], quaternions[0], t)
     e_pos = np.linalg.norm(pos - positions, axis=1)
@@ -625,6 +630,11 @@ class DmpPlanner:
             demo_index=index,
             done=bool(done),
         )
+
+    @property
+    def has_force(self) -> bool:
+        """Whether a smoothed demo force is available for :meth:`desired_force`."""
+        return self.fit.force is not None
 
     def desired_force(self, demo_index: float) -> float:
         """Smoothed demo normal force (N) at the demo sample nearest ``demo_index``.

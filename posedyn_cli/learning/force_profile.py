@@ -7,9 +7,13 @@ eq. 13 is looked up on its smoothed version at the demo sample nearest the curre
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import make_smoothing_spline
+
+from posedyn_cli.errors import DataError
+from posedyn_cli.io.trajectory import Trajectory
 
 
 @dataclass(frozen=True)
@@ -54,3 +58,36 @@ class ForceProfile:
         """Smoothed force at the demo sample nearest the (fractional) ``index``."""
         i = int(np.clip(np.rint(index), 0, len(self.values) - 1))
         return float(self.values[i])
+
+
+def demo_force_profile(
+    demo: Trajectory, lam: float | None = None, path: str | Path | None = None
+) -> ForceProfile | None:
+    """Smoothed demo normal force, or ``None`` when the demo has no wrench columns.
+
+    Parameters
+    ----------
+    demo : Trajectory
+        The demonstration; its ``fz`` column is taken as the normal contact force
+        (the contact force ``F_e`` in the tool frame {E}, positive when pressing, as
+        ``demo-record`` writes it).
+    lam : float, optional
+        Smoothing parameter of the cubic smoothing spline (``None``: chosen by GCV).
+    path : path-like, optional
+        The demo's file, named in the error message.
+
+    Raises
+    ------
+    DataError
+        If the wrench columns are declared in a frame other than {E}.
+    """
+    if not demo.has_wrench:
+        return None
+    frame = demo.wrench_frame
+    if frame not in (None, "E"):
+        raise DataError(
+            f"columns fx..tz are in frame {frame!r}, expected the contact wrench in {{E}} "
+            "(frame 'E')",
+            path,
+        )
+    return ForceProfile.fit(demo.t, demo.wrench[:, 2], lam=lam)

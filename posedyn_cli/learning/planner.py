@@ -56,6 +56,11 @@ class Planner(Protocol):
         """Advance one period of ``dt`` seconds from the measured pose."""
         ...
 
+    @property
+    def has_force(self) -> bool:
+        """Whether the planner holds a demonstrated force (eq. 13 needs one)."""
+        ...
+
     def desired_force(self, demo_index: float) -> float:
         """Demonstrated normal force (N, smoothed) at the demo sample nearest ``demo_index``."""
         ...

@@ -31,39 +31,11 @@ from posedyn_cli.geometry.quaternion import (
     rotvec_from_quat,
 )
 from posedyn_cli.io.trajectory import Trajectory
-from posedyn_cli.learning.force_profile import ForceProfile
+from posedyn_cli.learning.force_profile import ForceProfile, demo_force_profile
 from posedyn_cli.learning.planner import PlannerStep
 
 #: Distance to the last demo position under which a finished rollout counts as done, m.
 GOAL_TOLERANCE = 0.003
-
-
-def demo_force_profile(demo: Trajectory, lam: float | None = None) -> ForceProfile | None:
-    """Smoothed demo normal force, or ``None`` when the demo has no wrench columns.
-
-    Parameters
-    ----------
-    demo : Trajectory
-        The demonstration; its ``fz`` column is taken as the normal contact force
-        (the contact force ``F_e`` in the tool frame {E}, positive when pressing, as
-        ``demo-record`` writes it).
-    lam : float, optional
-        Smoothing parameter of the cubic smoothing spline (``None``: chosen by GCV).
-
-    Raises
-    ------
-    DataError
-        If the wrench columns are declared in a frame other than {E}.
-    """
-    if not demo.has_wrench:
-        return None
-    frame = demo.wrench_frame
-    if frame not in (None, "E"):
-        raise DataError(
-            f"columns fx..tz are in frame {frame!r}, expected the contact wrench in {{E}} "
-            "(frame 'E')"
-        )
-    return ForceProfile.fit(demo.t, demo.wrench[:, 2], lam=lam)
 
 
 def interpolate_pose(
@@ -221,6 +193,11 @@ class OfflinePlanner:
             demo_index=index,
             done=bool(done),
         )
+
+    @property
+    def has_force(self) -> bool:
+        """Whether a smoothed demo force is available for :meth:`desired_force`."""
+        return self.force is not None
 
     def desired_force(self, demo_index: float) -> float:
         """Smoothed demo normal force (N) at the sample nearest ``demo_index``.

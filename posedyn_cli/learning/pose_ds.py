@@ -533,6 +533,11 @@ class PoseDSPlanner:
             "latent_qz": float(qa[3]),
         }
 
+    @property
+    def has_force(self) -> bool:
+        """Whether a smoothed demo force is available for :meth:`desired_force`."""
+        return self.model.force is not None
+
     def desired_force(self, demo_index: float) -> float:
         """Smoothed demo normal force (N) at the sample nearest ``demo_index`` (0 if none)."""
         if self.model.force is None:

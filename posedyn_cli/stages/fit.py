@@ -20,6 +20,7 @@ from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.learning.diffeo import FitSettings
 from posedyn_cli.learning.diffeo_jit import warm_up
+from posedyn_cli.learning.force_profile import demo_force_profile
 from posedyn_cli.learning.pose_ds import (
     DEFAULT_MAX_ANGULAR_SPEED,
     DEFAULT_MAX_LINEAR_SPEED,
@@ -102,20 +103,6 @@ def check_demo(demo: Trajectory, path: Path, method: str) -> None:
         )
 
 
-def normal_force(demo: Trajectory, path: Path) -> np.ndarray | None:
-    """The demo's normal contact force ``F_e,z`` (N), or None without wrench columns."""
-    if not demo.has_wrench:
-        return None
-    frame = demo.wrench_frame
-    if frame not in (None, "E"):
-        raise DataError(
-            f"columns fx..tz are in frame {frame!r}, expected the contact wrench in {{E}} "
-            "(frame 'E')",
-            path,
-        )
-    return demo.wrench[:, 2].copy()
-
-
 def run_fit(
     demo_path: str | Path,
     out_path: str | Path,
@@ -167,12 +154,13 @@ def run_fit(
     if method not in METHODS:
         raise ConfigError(f"option --method: {method!r}, expected one of {', '.join(METHODS)}")
     demo_path = Path(demo_path)
-    demo = read_trajectory(demo_path, kinds=None, min_rows=MIN_SAMPLES)
+    demo = read_trajectory(demo_path, kinds=("demo", "trajectory"), min_rows=MIN_SAMPLES)
     check_demo(demo, demo_path, method)
     meta = {"command": command or "fit", "demo": str(demo_path), "posedyn": __version__,
             "demo_meta": demo.meta}
     if method == "dmp":
-        return _fit_dmp(demo, demo_path, Path(out_path), dmp_variant, dmp_weights, meta)
+        return _fit_dmp(demo, demo_path, Path(out_path), dmp_variant, dmp_weights, force_lam,
+                        meta)
     try:
         settings = PoseDSSettings(
             matching=FitSettings(n_maps=n_maps, beta=match_beta, rho_fraction=rho_fraction,
@@ -184,16 +172,11 @@ def run_fit(
         )
     except ValueError as exc:
         raise ConfigError(f"fit settings: {exc}") from None
-    force = normal_force(demo, demo_path)
     jit_time = warm_up()
     model = fit_pose_ds(demo.t, demo.positions, demo.quaternions, None, settings)
-    force_time = 0.0
-    if force is not None:
-        from posedyn_cli.learning.force_profile import ForceProfile
-
-        tic = time.perf_counter()
-        model.force = ForceProfile.fit(demo.t, force, lam=force_lam)
-        force_time = time.perf_counter() - tic
+    tic = time.perf_counter()
+    model.force = demo_force_profile(demo, lam=force_lam, path=demo_path)
+    force_time = time.perf_counter() - tic if model.force is not None else 0.0
     model.stats["force_fit_time"] = force_time
     path = model.save(out_path, meta)
     s = model.stats
@@ -218,11 +201,13 @@ def _fit_dmp(
     out_path: Path,
     variant: str,
     n_weights: int,
+    force_lam: float | None,
     meta: dict[str, Any],
 ) -> FitResult:
     from posedyn_cli.learning.dmp import fit_dmp
 
-    fit = fit_dmp(demo, variant=variant, n_weights=n_weights)
+    fit = fit_dmp(demo, variant=variant, n_weights=n_weights, force_lam=force_lam,
+                  path=demo_path)
     path = fit.save(out_path, {**meta, "method": "dmp"})
     s = dict(fit.stats)
     # the DMP's errors are those of its rollout at the demo times (see learning/dmp.py)

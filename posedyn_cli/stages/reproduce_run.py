@@ -132,8 +132,13 @@ def load_run_planner(request: RunRequest, demo: Trajectory, settings: ReproduceS
         planner = planner_from_model_file(model, request.model,
                                           max_linear_speed=cfg.planner_max_linear_speed,
                                           max_angular_speed=cfg.planner_max_angular_speed)
+    else:
+        planner = planner_from_model_file(model, request.model)
+    if not planner.has_force:
+        raise DataError("the model holds no demonstrated force (eq. 13 needs one): fit it "
+                        "from demo 2, whose fx..tz are the contact wrench in {E}", request.model)
+    if request.planner == "ds":
         return planner, "ds"
-    planner = planner_from_model_file(model, request.model)
     variant = str(getattr(getattr(planner, "fit", None), "variant", "joint7"))
     return planner, "dmp" if variant == "joint7" else f"dmp-{variant}"
 
