@@ -25,6 +25,12 @@ class PosedynGroup(click.Group):
     def invoke(self, ctx: click.Context) -> object:
         try:
             return super().invoke(ctx)
+        except click.UsageError as exc:
+            # one line, like every other posedyn error (click would print the usage block)
+            where = exc.ctx.command_path if exc.ctx is not None else ctx.command_path
+            click.echo(f"{where}: error: {exc.format_message()} (see '{where} --help')",
+                       err=True)
+            sys.exit(2)
         except PosedynError as exc:
             click.echo(f"posedyn: error: {exc}", err=True)
             sys.exit(exc.exit_code)

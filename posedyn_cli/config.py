@@ -72,6 +72,10 @@ def load_pipeline(path: str | Path) -> PipelineFile:
             data = tomllib.load(fh)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"not valid TOML ({exc})", path) from None
+    except UnicodeDecodeError:
+        raise ConfigError("not a TOML text file (not valid UTF-8)", path) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot be read ({exc.strerror or type(exc).__name__})", path) from None
     return PipelineFile(path=path, data=data)
 
 

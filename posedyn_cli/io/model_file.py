@@ -85,6 +85,8 @@ def load_model(path: str | Path, kinds: Mapping[str, int] | Iterable[str]) -> Mo
     path = Path(path)
     if not path.is_file():
         raise DataError("no such file", path)
+    if not zipfile.is_zipfile(path):
+        raise DataError("not a posedyn model file (not an .npz archive)", path)
     try:
         with np.load(path, allow_pickle=False) as npz:
             if _HEADER not in npz.files:
@@ -92,7 +94,8 @@ def load_model(path: str | Path, kinds: Mapping[str, int] | Iterable[str]) -> Mo
             header = json.loads(npz[_HEADER].tobytes().decode())
             arrays = {k: npz[k] for k in npz.files if k != _HEADER}
     except (zipfile.BadZipFile, ValueError, OSError, EOFError, UnicodeDecodeError) as exc:
-        raise DataError(f"not a posedyn model file ({type(exc).__name__})", path) from None
+        cause = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise DataError(f"not a posedyn model file ({cause})", path) from None
     schema = str(header.get("schema", ""))
     kind, _, version = schema.partition("/")
     if not version.isdigit():

@@ -312,7 +312,7 @@ def read_trajectory(
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0)) + 1
         raise DataError(
-            f"column 't' is not strictly increasing at row {i} ({t[i - 1]!r} then {t[i]!r})", path
+            f"column 't' is not strictly increasing at row {i} ({t[i - 1]:g} then {t[i]:g})", path
         )
     q = df[list(QUATERNION_COLUMNS)].to_numpy(np.float64)
     norms = np.linalg.norm(q, axis=1)
