@@ -22,7 +22,7 @@ import numpy as np
 
 from posedyn_cli.control.admittance import Admittance6D, AdmittanceParams
 from posedyn_cli.control.force_admittance import AdmittanceC, AdmittanceCParams
-from posedyn_cli.control.sensing import rotation_matrix
+from posedyn_cli.geometry.quaternion import rotation_matrix
 from posedyn_cli.learning.planner import PlannerStep
 
 

@@ -16,16 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from posedyn_cli.control.robot import RobotState, ToolGeometry
-
-
-def rotation_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrix of one unit quaternion ``(w, x, y, z)`` (closed form, for the loop)."""
-    w, x, y, z = (float(v) for v in q)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+from posedyn_cli.geometry.quaternion import rotation_matrix
 
 
 def _about_tip(wrench: np.ndarray, origin: float, tip: float,

@@ -143,3 +143,14 @@ def quat_from_matrix(m: ArrayLike) -> NDArray[np.float64]:
     flat = m.reshape(-1, 3, 3)
     q = Rotation.from_matrix(flat).as_quat(scalar_first=True, canonical=True)
     return q.reshape(m.shape[:-2] + (4,))
+
+
+def rotation_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrix of one unit quaternion ``(w, x, y, z)`` (closed form, for control loops;
+    no SciPy call overhead)."""
+    w, x, y, z = (float(v) for v in q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])

@@ -21,7 +21,6 @@ sampled once per
 
 from __future__ import annotations
 
-import hashlib
 import math
 import sys
 from dataclasses import asdict, dataclass
@@ -40,6 +39,7 @@ from posedyn_cli.control.sensing import contact_wrench, inner_wrench
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.mold import MoldConfig
 from posedyn_cli.geometry.quaternion import matrix_from_quat, quat_from_matrix
+from posedyn_cli.io.run_dir import file_sha256
 from posedyn_cli.io.trajectory import pose_frame, read_trajectory, write_trajectory
 from posedyn_cli.sim.cell import Cell
 from posedyn_cli.sim.config import CellConfig, Demo2Config, OperatorConfig, StrokeConfig
@@ -69,10 +69,6 @@ def _progress(total: int, enabled: bool | None, desc: str):
     return tqdm(total=total, desc=desc, disable=not show, unit="step", leave=False)
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 @dataclass
 class _Setup:
     pipeline: PipelineFile
@@ -100,7 +96,7 @@ def _meta(s: _Setup, stage: int, seed: int, extra: dict) -> dict:
         "robot": "UR5e (MuJoCo, posedyn_cli.sim)",
         "seed": seed,
         "pipeline": str(s.pipeline.path),
-        "mold": {"path": str(s.mold_path), "sha256": _sha256(s.mold_path),
+        "mold": {"path": str(s.mold_path), "sha256": file_sha256(s.mold_path),
                  "position": list(s.mold_cfg.position)},
         "tool_offset": {"tip_along_flange_z": s.cell_cfg.tip},
         "sample_period": s.cell_cfg.control_period,
@@ -232,7 +228,7 @@ def _check_reference_mold(ref_meta: dict, s: _Setup, reference: Path) -> None:
     if not isinstance(mold, dict) or "sha256" not in mold:
         raise DataError("the reference names no mold (posedyn.meta.mold.sha256): make it "
                         "with 'posedyn normals'", reference)
-    sha = _sha256(s.mold_path)
+    sha = file_sha256(s.mold_path)
     if mold.get("sha256") != sha:
         raise DataError(
             f"the reference was made from another mold ({mold.get('path')}, sha256 "

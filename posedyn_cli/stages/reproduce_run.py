@@ -21,7 +21,6 @@ from posedyn_cli.config import load_pipeline, section
 from posedyn_cli.control.episode import EpisodeControllers, EpisodeLog, run_episode
 from posedyn_cli.control.motion import ContactMotion, InteractionMotion, SpeedLimits
 from posedyn_cli.control.robot import RobotState
-from posedyn_cli.control.sensing import rotation_matrix
 from posedyn_cli.control.supervisor import (
     ABORTED,
     DONE,
@@ -32,6 +31,7 @@ from posedyn_cli.control.supervisor import (
     Supervisor,
 )
 from posedyn_cli.errors import ConfigError, DataError, SimulationError
+from posedyn_cli.geometry.quaternion import rotation_matrix
 from posedyn_cli.io.model_file import load_model
 from posedyn_cli.io.run_dir import Event as RunEvent
 from posedyn_cli.io.run_dir import Subtask, events_frame
