@@ -13,8 +13,8 @@ from collections.abc import Callable
 import numpy as np
 
 from posedyn_cli.control.robot import RobotState, ToolGeometry
-from posedyn_cli.control.sensing import rotation_matrix
 from posedyn_cli.errors import SimulationError
+from posedyn_cli.geometry.quaternion import rotation_matrix
 from posedyn_cli.learning.planner import PlannerStep
 
 TOOL = ToolGeometry(inner_sensor=0.0, handle=0.05, outer_sensor=0.1, tip=0.15)

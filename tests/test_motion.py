@@ -14,8 +14,13 @@ from posedyn_cli.control.motion import (
     SpeedLimits,
     integrate_pose,
 )
-from posedyn_cli.control.sensing import contact_wrench, operator_wrench, rotation_matrix
-from posedyn_cli.geometry.quaternion import angular_distance, matrix_from_quat, quat_from_rotvec
+from posedyn_cli.control.sensing import contact_wrench, operator_wrench
+from posedyn_cli.geometry.quaternion import (
+    angular_distance,
+    matrix_from_quat,
+    quat_from_rotvec,
+    rotation_matrix,
+)
 from posedyn_cli.learning.planner import PlannerStep
 
 
