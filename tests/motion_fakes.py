@@ -12,10 +12,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from posedyn_cli.control.robot import RobotState, ToolGeometry
 from posedyn_cli.errors import SimulationError
 from posedyn_cli.geometry.quaternion import rotation_matrix
-from posedyn_cli.learning.planner import PlannerStep
+from posedyn_cli.interfaces.planner import PlannerStep
+from posedyn_cli.interfaces.robot import RobotState, ToolGeometry
 
 TOOL = ToolGeometry(inner_sensor=0.0, handle=0.05, outer_sensor=0.1, tip=0.15)
 #: Tool pointing straight down: rotation of pi about x_B (z_E = -z_B, y_E = -y_B).

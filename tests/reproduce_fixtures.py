@@ -21,9 +21,9 @@ from posedyn_cli.control.sensing import contact_wrench
 from posedyn_cli.geometry.frames import frame_from_z_and_y_hint
 from posedyn_cli.geometry.mold import MoldSurface
 from posedyn_cli.geometry.quaternion import make_continuous, quat_from_matrix
+from posedyn_cli.interfaces.planner import PlannerStep
 from posedyn_cli.io.trajectory import pose_frame, read_trajectory, write_trajectory
 from posedyn_cli.learning.dmp import fit_dmp
-from posedyn_cli.learning.planner import PlannerStep
 from posedyn_cli.learning.playback import OfflinePlanner
 from posedyn_cli.learning.pose_ds import fit_pose_ds
 from posedyn_cli.sim.cell import Cell

@@ -21,7 +21,7 @@ from posedyn_cli.geometry.quaternion import (
     quat_from_rotvec,
     rotation_matrix,
 )
-from posedyn_cli.learning.planner import PlannerStep
+from posedyn_cli.interfaces.planner import PlannerStep
 
 
 def _step(v=(0.0, 0.0, 0.0), w=(0.0, 0.0, 0.0)) -> PlannerStep:

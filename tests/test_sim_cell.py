@@ -79,7 +79,7 @@ def test_known_push_on_the_handle_reads_back_through_both_sensors(cell):
     tau_s = r.T @ (wrench[3:] + np.cross(lever_b, wrench[:3]))
     np.testing.assert_allclose(st.wrench_inner[:3], f_s, atol=0.02)
     np.testing.assert_allclose(st.wrench_inner[3:], tau_s, atol=0.005)
-    # a hand pulling along +x_B reads +x_B: the convention of control/robot.py
+    # a hand pulling along +x_B reads +x_B: the convention of interfaces/robot.py
     np.testing.assert_allclose(r @ st.wrench_inner[:3], wrench[:3], atol=0.02)
     # S_out sees no hand
     assert np.abs(st.wrench_outer).max() < 0.02

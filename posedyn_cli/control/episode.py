@@ -3,7 +3,7 @@
 Each control period: read the robot, step the planner from the *measured* pose, let the
 supervisor pick the subtask from the sensed forces, run the motion controller of that
 subtask (admittance C for reach/execute, admittance A for interaction) and command the
-pose. The loop knows the robot only through :class:`~posedyn_cli.control.robot.Robot`; a
+pose. The loop knows the robot only through :class:`~posedyn_cli.interfaces.robot.Robot`; a
 caller that needs to act on the world each period (the simulated operator) passes a hook.
 
 Which pose the command is added to
@@ -28,7 +28,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from posedyn_cli.control.motion import ContactMotion, InteractionMotion
-from posedyn_cli.control.robot import Robot, RobotState
 from posedyn_cli.control.sensing import contact_wrench, inner_wrench, operator_wrench
 from posedyn_cli.control.supervisor import (
     DONE,
@@ -39,7 +38,8 @@ from posedyn_cli.control.supervisor import (
     Supervisor,
 )
 from posedyn_cli.errors import SimulationError
-from posedyn_cli.learning.planner import Planner
+from posedyn_cli.interfaces.planner import Planner
+from posedyn_cli.interfaces.robot import Robot, RobotState
 
 #: Names of the per-period arrays of :class:`EpisodeLog`.
 LOG_FIELDS = (

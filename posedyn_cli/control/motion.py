@@ -23,7 +23,7 @@ import numpy as np
 from posedyn_cli.control.admittance import Admittance6D, AdmittanceParams
 from posedyn_cli.control.force_admittance import AdmittanceC, AdmittanceCParams
 from posedyn_cli.geometry.quaternion import rotation_matrix
-from posedyn_cli.learning.planner import PlannerStep
+from posedyn_cli.interfaces.planner import PlannerStep
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,9 @@
 """Wrenches the controllers read, derived from the two sensor readings (eqs. 2 and 7).
 
-Sign convention: see :mod:`posedyn_cli.control.robot`. Both readings are the external
+Sign convention: see :mod:`posedyn_cli.interfaces.robot`. Both readings are the external
 wrench on the parts below the sensor, in the sensor's frame about its origin; S_in, {F}
 and {E} share the tool orientation and sit on the tool axis at the offsets of
-:class:`~posedyn_cli.control.robot.ToolGeometry`.
+:class:`~posedyn_cli.interfaces.robot.ToolGeometry`.
 
 * The operator's wrench is ``S_in − S_out`` once both are moved to the same point and
   frame: S_in sees operator + contact, S_out sees contact only.
@@ -15,8 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from posedyn_cli.control.robot import RobotState, ToolGeometry
 from posedyn_cli.geometry.quaternion import rotation_matrix
+from posedyn_cli.interfaces.robot import RobotState, ToolGeometry
 
 
 def _about_tip(wrench: np.ndarray, origin: float, tip: float,

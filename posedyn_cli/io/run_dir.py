@@ -10,7 +10,7 @@ A run directory holds four files:
     - ``x y z`` (m, {B}), ``qw qx qy qz`` ({B}, unit, w first): measured tool-tip {E} pose.
     - ``cx cy cz``, ``cqw cqx cqy cqz`` ({B}): commanded tool-tip pose.
     - ``fx fy fz tx ty tz`` (N, N·m, {E}): the contact wrench F_e, the action of the tool on
-      the mold about the tip; pressing gives ``fz > 0`` (control/robot.py's convention).
+      the mold about the tip; pressing gives ``fz > 0`` (interfaces/robot.py's convention).
     - ``fin_x fin_y fin_z tin_x tin_y tin_z`` (N, N·m, S_in): the raw inner-sensor reading
       (operator + contact, gravity-compensated), as in ``RobotState.wrench_inner``.
     - ``fout_x fout_y fout_z tout_x tout_y tout_z`` (N, N·m, {F}): the raw outer-sensor

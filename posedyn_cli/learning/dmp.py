@@ -60,10 +60,10 @@ from posedyn_cli.geometry.quaternion import (
     make_continuous,
     quat_normalize,
 )
+from posedyn_cli.interfaces.planner import PlannerStep
 from posedyn_cli.io.model_file import ModelFile, save_model
 from posedyn_cli.io.trajectory import Trajectory
 from posedyn_cli.learning.force_profile import ForceProfile, demo_force_profile
-from posedyn_cli.learning.planner import PlannerStep
 
 MODEL_KIND = "model-dmp"
 MODEL_VERSION = 1

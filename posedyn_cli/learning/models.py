@@ -1,4 +1,4 @@
-"""Load any posedyn model file as a :class:`~posedyn_cli.learning.planner.Planner`.
+"""Load any posedyn model file as a :class:`~posedyn_cli.interfaces.planner.Planner`.
 
 Dispatches on the model kind: ``model-ds`` (version 1, :mod:`posedyn_cli.learning.pose_ds`)
 and ``model-dmp`` (version 1, :mod:`posedyn_cli.learning.dmp`).
@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 
 from posedyn_cli.errors import ConfigError, DataError
+from posedyn_cli.interfaces.planner import Planner
 from posedyn_cli.io.model_file import ModelFile, load_model
 from posedyn_cli.learning import pose_ds
-from posedyn_cli.learning.planner import Planner
 
 #: Model kinds and the schema version this posedyn reads.
 MODEL_KINDS = {pose_ds.MODEL_KIND: pose_ds.MODEL_VERSION, "model-dmp": 1}

@@ -2,7 +2,7 @@
 
 The paper's "offline motion planning" experiment (§3.2, Fig. 10) takes the demo trajectory
 as the reference. :class:`OfflinePlanner` offers it through the common planner step
-interface (:mod:`posedyn_cli.learning.planner`):
+interface (:mod:`posedyn_cli.interfaces.planner`):
 
 - its clock starts at the demo's first sample on :meth:`OfflinePlanner.reset` and advances
   by ``dt`` on every :meth:`OfflinePlanner.step`, whatever the measured pose does;
@@ -30,9 +30,9 @@ from posedyn_cli.geometry.quaternion import (
     quat_slerp,
     rotvec_from_quat,
 )
+from posedyn_cli.interfaces.planner import PlannerStep
 from posedyn_cli.io.trajectory import Trajectory
 from posedyn_cli.learning.force_profile import ForceProfile, demo_force_profile
-from posedyn_cli.learning.planner import PlannerStep
 
 #: Distance to the last demo position under which a finished rollout counts as done, m.
 GOAL_TOLERANCE = 0.003

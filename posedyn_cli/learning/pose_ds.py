@@ -78,10 +78,10 @@ from posedyn_cli.geometry.quaternion import (
     quat_power,
     rotvec_from_quat,
 )
+from posedyn_cli.interfaces.planner import PlannerStep
 from posedyn_cli.io.model_file import ModelFile, save_model
 from posedyn_cli.learning.diffeo import Diffeomorphism, FitSettings, fit_diffeomorphism
 from posedyn_cli.learning.force_profile import ForceProfile
-from posedyn_cli.learning.planner import PlannerStep
 from posedyn_cli.learning.pose_ds_step import (
     OUT_CAPPED,
     OUT_INDEX,

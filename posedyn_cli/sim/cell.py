@@ -1,4 +1,4 @@
-"""The simulated UR5e cell: implements :class:`posedyn_cli.control.robot.Robot`.
+"""The simulated UR5e cell: implements :class:`posedyn_cli.interfaces.robot.Robot`.
 
 One :meth:`Cell.command` takes the commanded tool-tip pose in {B}, turns it into joint
 targets by damped-least-squares IK (warm-started from the previous targets, rate-limited
@@ -12,7 +12,7 @@ rigid tool's nominal tip, the pad deflects under the contact force. A stiff tip 
 stiff position servo would make the paper's admittance gains (m = 1 kg at 50 Hz) unstable
 in contact (the loop needs ``k dt² / m`` well below 4).
 
-Readings follow the wrench sign convention of :mod:`posedyn_cli.control.robot`: S_in and
+Readings follow the wrench sign convention of :mod:`posedyn_cli.interfaces.robot`: S_in and
 S_out report the external wrench on the parts below them (S_in: the hand's ``xfrc_applied``
 on the handle plus the mold's contact forces on the tip; S_out: the contact forces), in
 their own frame about their origin, i.e. an ideally gravity-compensated sensor, plus seeded
@@ -41,8 +41,8 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from posedyn_cli.control.robot import RobotState, ToolGeometry
 from posedyn_cli.errors import SimulationError
+from posedyn_cli.interfaces.robot import RobotState, ToolGeometry
 from posedyn_cli.sim.config import CellConfig
 from posedyn_cli.sim.ik import DlsIk
 from posedyn_cli.sim.mold_field import MoldField

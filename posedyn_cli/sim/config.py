@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from posedyn_cli.control.robot import ToolGeometry
+from posedyn_cli.interfaces.robot import ToolGeometry
 
 Six = tuple[float, float, float, float, float, float]
 
@@ -42,7 +42,7 @@ class CellConfig:
         Radius of the tool's rounded tip, m.
     inner_sensor, handle, outer_sensor, tip : float
         Offsets along the flange z axis of S_in, the handle centre C0, S_out and the tip
-        {E}, m (see :class:`~posedyn_cli.control.robot.ToolGeometry`).
+        {E}, m (see :class:`~posedyn_cli.interfaces.robot.ToolGeometry`).
     handle_mass, tool_mass : float
         Mass of the handle (between the sensors) and of the tool below S_out, kg.
     pad_stiffness, pad_damping : float

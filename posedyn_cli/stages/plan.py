@@ -18,9 +18,9 @@ import numpy as np
 
 from posedyn_cli.errors import ConfigError
 from posedyn_cli.geometry.quaternion import quat_from_rotvec, quat_mul, quat_normalize
+from posedyn_cli.interfaces.planner import Planner
 from posedyn_cli.io.trajectory import pose_frame, write_trajectory
 from posedyn_cli.learning.models import load_model_meta, load_planner
-from posedyn_cli.learning.planner import Planner
 
 #: Perturbation codes in the plan's ``perturbation`` column.
 NONE, STOP, PUSH = 0, 1, 2

@@ -20,7 +20,6 @@ import pandas as pd
 from posedyn_cli.config import load_pipeline, section
 from posedyn_cli.control.episode import EpisodeControllers, EpisodeLog, run_episode
 from posedyn_cli.control.motion import ContactMotion, InteractionMotion, SpeedLimits
-from posedyn_cli.control.robot import RobotState
 from posedyn_cli.control.supervisor import (
     ABORTED,
     DONE,
@@ -32,12 +31,13 @@ from posedyn_cli.control.supervisor import (
 )
 from posedyn_cli.errors import ConfigError, DataError, SimulationError
 from posedyn_cli.geometry.quaternion import rotation_matrix
+from posedyn_cli.interfaces.planner import Planner
+from posedyn_cli.interfaces.robot import RobotState
 from posedyn_cli.io.model_file import load_model
 from posedyn_cli.io.run_dir import Event as RunEvent
 from posedyn_cli.io.run_dir import Subtask, events_frame
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.learning.models import MODEL_KINDS, planner_from_model_file
-from posedyn_cli.learning.planner import Planner
 from posedyn_cli.learning.playback import OfflinePlanner
 from posedyn_cli.metrics import DemoPath, MetricSettings, compute_run_metrics
 from posedyn_cli.sim.cell import Cell
