@@ -148,3 +148,14 @@ def test_a_reference_file_is_not_a_demo(tmp_path) -> None:
                            kind="reference")
     res = CliRunner().invoke(cli, ["fit", str(ref), "-o", str(tmp_path / "m.npz")])
     assert res.exit_code == 1 and "file kind is 'reference'" in res.output
+
+
+def test_options_of_the_other_method_are_refused(tmp_path) -> None:
+    demo = write_demo(tmp_path / "demo.parquet", n=100)
+    out = tmp_path / "m.npz"
+    res = CliRunner().invoke(cli, ["fit", str(demo), "-o", str(out), "--method", "dmp",
+                                   "--maps", "20"])
+    assert res.exit_code == 2 and "--maps does not apply to --method dmp" in res.output
+    res = CliRunner().invoke(cli, ["fit", str(demo), "-o", str(out), "--dmp-weights", "20"])
+    assert res.exit_code == 2 and "--dmp-weights does not apply to --method ds" in res.output
+    assert not out.exists()

@@ -13,12 +13,28 @@ from posedyn_cli.stages.fit import (
     run_fit,
 )
 
+#: Options that only one method uses (parameter names).
+_DS_ONLY = ("n_maps", "match_beta", "rho_fraction", "tolerance", "beta", "p_ratio",
+            "resume_gate")
+_DMP_ONLY = ("dmp_variant", "dmp_weights")
+
+
+def _check_method_options(ctx: click.Context) -> None:
+    """Refuse an option given on the command line that the chosen method does not use."""
+    unused = _DMP_ONLY if ctx.params["method"] == "ds" else _DS_ONLY
+    for name in unused:
+        if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE:
+            opt = {"n_maps": "maps"}.get(name, name).replace("_", "-")
+            raise click.UsageError(f"option --{opt} does not apply to --method "
+                                   f"{ctx.params['method']}", ctx=ctx)
+
 
 def _command_line(ctx: click.Context) -> str:
-    """The equivalent full command line (all options explicit), for the model's metadata."""
+    """The equivalent full command line (the options the method uses), for the metadata."""
     parts = ["posedyn fit", str(ctx.params["demo"]), "-o", str(ctx.params["output"])]
+    unused = _DMP_ONLY if ctx.params["method"] == "ds" else _DS_ONLY
     for name, value in ctx.params.items():
-        if name not in ("demo", "output") and value is not None:
+        if name not in ("demo", "output", *unused) and value is not None:
             opt = {"n_maps": "maps"}.get(name, name).replace("_", "-")
             parts += [f"--{opt}", str(value)]
     return " ".join(parts)
@@ -68,6 +84,7 @@ def command(
     resume_gate: float,
 ) -> None:
     """Fit a model to the demonstration DEMO (trajectory Parquet) and write MODEL."""
+    _check_method_options(click.get_current_context())
     res = run_fit(
         demo, output, method=method, dmp_variant=dmp_variant, n_maps=n_maps,
         match_beta=match_beta, rho_fraction=rho_fraction, tolerance=tolerance, beta=beta,
