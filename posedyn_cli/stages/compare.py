@@ -11,6 +11,7 @@ numbers are not comparable in one table.
 
 from __future__ import annotations
 
+import contextlib
 import datetime as _dt
 import math
 from collections.abc import Sequence
@@ -473,15 +474,14 @@ def compare_runs(
     rows = aggregate(runs)
     doc = markdown_document(rows, runs)
     frame = result_frame(rows)
-    output = Path(output)
-    with atomic_path(output) as tmp:
-        tmp.write_text(doc)
-    if csv is not None:
-        with atomic_path(Path(csv)) as tmp:
-            frame.to_csv(tmp, index=False)
-    if parquet is not None:
-        with atomic_path(Path(parquet)) as tmp:
-            frame.to_parquet(tmp, index=False)
+    # all outputs are written to temporary files first and renamed only when every one of
+    # them was written: a failure leaves none of them, not a mixed set
+    with contextlib.ExitStack() as stack:
+        stack.enter_context(atomic_path(Path(output))).write_text(doc)
+        if csv is not None:
+            frame.to_csv(stack.enter_context(atomic_path(Path(csv))), index=False)
+        if parquet is not None:
+            frame.to_parquet(stack.enter_context(atomic_path(Path(parquet))), index=False)
     result = Comparison(rows=rows, markdown=doc,
                         table_markdown=results_table(rows) + "\n\n" + aborted_table(rows),
                         frame=frame)
