@@ -13,6 +13,7 @@ exits with status 1.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import multiprocessing
@@ -31,7 +32,7 @@ from posedyn_cli.errors import ConfigError
 from posedyn_cli.geometry.mold import MoldConfig
 from posedyn_cli.io.atomic import atomic_directory, atomic_path
 from posedyn_cli.io.run_dir import RunInfo, file_sha256, write_run_dir
-from posedyn_cli.io.trajectory import read_trajectory
+from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.stages.reproduce_config import load_reproduce_settings
 from posedyn_cli.stages.reproduce_run import (
     PLANNERS,
@@ -40,7 +41,7 @@ from posedyn_cli.stages.reproduce_run import (
     load_run_planner,
     simulate,
 )
-from posedyn_cli.viz.rerun_log import load_mold_mesh, write_run_rrd
+from posedyn_cli.viz.rerun_log import MoldMesh, load_mold_mesh, write_run_rrd
 
 #: Metrics summarised over repeats in ``repeats.json``.
 SUMMARY_KEYS = ("position_rmse_m", "orientation_rmse_rad", "force_rmse_n", "max_force_error_n",
@@ -75,18 +76,39 @@ def _check_request(request: RunRequest) -> None:
         raise ConfigError(f"--control-period must be > 0 s, got {request.control_period}")
 
 
-def _write(out: Path, request: RunRequest, outcome: RunOutcome, command: str | None) -> Path:
-    pipeline = load_pipeline(request.pipeline)
+@dataclass(frozen=True)
+class _RunFiles:
+    """What the run directory needs of the input files, read once before any simulation."""
+
+    mold_mesh: MoldMesh
+    demo: Trajectory
+    pipeline_sha256: str
+    model_sha256: str | None
+
+
+@functools.lru_cache(maxsize=4)
+def _run_files(pipeline_path: Path, demo_path: Path, model_path: Path | None) -> _RunFiles:
+    # cached per process: repeats (forked workers) share the parent's copy
+    pipeline = load_pipeline(pipeline_path)
     mold = section(pipeline, "mold", MoldConfig)
-    mesh = load_mold_mesh(pipeline.resolve(mold.stl), mold.position)
-    demo = read_trajectory(request.demo, kinds=("demo", "trajectory"), min_rows=3)
+    return _RunFiles(
+        mold_mesh=load_mold_mesh(pipeline.resolve(mold.stl), mold.position),
+        demo=read_trajectory(demo_path, kinds=("demo", "trajectory"), min_rows=3),
+        pipeline_sha256=file_sha256(pipeline_path),
+        model_sha256=None if model_path is None else file_sha256(model_path),
+    )
+
+
+def _write(out: Path, request: RunRequest, outcome: RunOutcome, command: str | None) -> Path:
+    files = _run_files(request.pipeline, request.demo, request.model)
+    mesh, demo = files.mold_mesh, files.demo
     aborted = outcome.end_state == "aborted"
     info = RunInfo(
         planner=outcome.planner_name, scenario=request.scenario, pipeline=str(request.pipeline),
-        pipeline_sha256=file_sha256(request.pipeline), seed=request.seed, aborted=aborted,
+        pipeline_sha256=files.pipeline_sha256, seed=request.seed, aborted=aborted,
         abort_reason=outcome.abort_reason, wall_time_s=outcome.wall_time,
         model=None if request.model is None else str(request.model),
-        model_sha256=None if request.model is None else file_sha256(request.model),
+        model_sha256=files.model_sha256,
         demo=str(request.demo), control_period=outcome.metrics.get("control_period_s"),
         command=command, extra={"end_state": outcome.end_state, **_jsonable(outcome.extra)},
     )
@@ -172,6 +194,7 @@ def reproduce(
     settings = load_reproduce_settings(load_pipeline(request.pipeline), scenario)
     load_run_planner(request, read_trajectory(request.demo, kinds=("demo", "trajectory"),
                                               min_rows=3), settings)
+    _run_files(request.pipeline, request.demo, request.model)  # the run dir's inputs, now
     out = Path(out)
     if repeats == 1:
         outcome = simulate(request, progress)
