@@ -35,6 +35,7 @@ warning — raises :class:`~posedyn_cli.errors.SimulationError`.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -54,11 +55,20 @@ SEED_JOINTS = np.array([np.pi, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.
 LINK_BODIES = ("base", "link1", "link2", "link3", "link4", "link5", "link6", "handle", "tool")
 
 
+#: MuJoCo warnings that mean the simulation became unstable (see :meth:`Cell._check`).
+_INSTABILITY_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+                         mujoco.mjtWarning.mjWARN_BADQVEL)
+
+
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` along the last axis (np.cross costs ~20 µs on small arrays)."""
+    """``a × b`` along the last axis (np.cross costs ~20 µs on small arrays, np.stack ~5)."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
 
 
 class HandModel(Protocol):
@@ -135,11 +145,13 @@ class Cell:
         self._q_lo = m.jnt_range[:6, 0] + 1e-3
         self._q_hi = m.jnt_range[:6, 1] - 1e-3
         self._pad_lo = float(m.jnt_range[6, 0])
+        self._warnings = np.array([int(w) for w in _INSTABILITY_WARNINGS])
         self._n = config.substeps
         self._hand: HandModel | None = None
         self._hand_wrench = np.zeros(6)
         self._velbuf = np.zeros(6)
         self._quatbuf = np.zeros(4)
+        self._f6 = np.zeros(6)
         self.set_noise(config.noise_force, config.noise_torque, seed)
         self._q_ref = SEED_JOINTS.copy()
         self._state: RobotState | None = None
@@ -210,6 +222,7 @@ class Cell:
     def set_noise(self, force: float, torque: float, seed: int | None = None) -> None:
         """Set the sensor noise (standard deviations, N and N·m); reseed if ``seed``."""
         self._sigma = np.array([force] * 3 + [torque] * 3, dtype=np.float64)
+        self._noisy = bool(self._sigma.any())
         if seed is not None:
             self._rng = np.random.default_rng(seed)
 
@@ -253,8 +266,9 @@ class Cell:
     def true_wrenches(self) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free S_in and S_out readings (sensor frames, see the module docstring)."""
         forces, points = self._contacts()
-        w_in = self._external(self._s_in, forces, points, with_hand=True)
-        w_out = self._external(self._s_out, forces, points, with_hand=False)
+        total = forces.sum(axis=0)
+        w_in = self._external(self._s_in, total, forces, points, with_hand=True)
+        w_out = self._external(self._s_out, total, forces, points, with_hand=False)
         return w_in, w_out
 
     # ------------------------------------------------------------------ internals
@@ -290,8 +304,9 @@ class Cell:
             # controllers; its direct effect on the joints is micrometres.
             self._apply_hand(self._hand)
         contacts = self._contacts()
-        self._check(contacts[0])
-        self._state = self._measure(contacts)
+        total = contacts[0].sum(axis=0)
+        self._check(total if len(contacts[0]) else None)
+        self._state = self._measure(contacts, total)
 
     def _apply_hand(self, hand: HandModel) -> None:
         d = self.data
@@ -307,47 +322,57 @@ class Cell:
     def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
         """Forces of the mold on the tip (k, 3) and their points (k, 3), {B}."""
         d = self.data
-        forces, points = [], []
-        f6 = np.zeros(6)
-        for i in range(d.ncon):
-            c = d.contact[i]
-            if c.geom1 == self._tip_geom:
-                sign = -1.0
-            elif c.geom2 == self._tip_geom:
-                sign = 1.0
-            else:
-                continue
+        if d.ncon == 0:
+            return np.zeros((0, 3)), np.zeros((0, 3))
+        # the contact fields as arrays over all contacts (one call each, not one per contact)
+        con = d.contact
+        geom1 = con.geom1
+        tip = self._tip_geom
+        which = np.flatnonzero((geom1 == tip) | (con.geom2 == tip))
+        frames = con.frame
+        forces = np.empty((len(which), 3))
+        f6 = self._f6
+        for row, i in enumerate(which):
+            sign = -1.0 if geom1[i] == tip else 1.0
             mujoco.mj_contactForce(self.model, d, i, f6)
             # contact frame rows: normal (from geom1 to geom2) and tangents, in {B}; the
             # force is the one geom1 exerts on geom2
-            forces.append(sign * (c.frame.reshape(3, 3).T @ f6[:3]))
-            points.append(c.pos.copy())
-        if not forces:
-            return np.zeros((0, 3)), np.zeros((0, 3))
-        return np.array(forces), np.array(points)
+            forces[row] = sign * (frames[i].reshape(3, 3).T @ f6[:3])
+        return forces, con.pos[which]
 
-    def _external(self, site: int, forces: np.ndarray, points: np.ndarray,
+    def _external(self, site: int, total: np.ndarray, forces: np.ndarray, points: np.ndarray,
                   with_hand: bool) -> np.ndarray:
-        """External wrench on the parts below ``site``, in the site frame about its origin."""
+        """External wrench on the parts below ``site``, in the site frame about its origin.
+
+        ``total`` is ``forces.sum(axis=0)`` (shared by both sensors and the force check).
+        """
         d = self.data
         r = d.site_xmat[site].reshape(3, 3)
         origin = d.site_xpos[site]
-        f = forces.sum(axis=0)
+        f = total
         tau = _cross(points - origin, forces).sum(axis=0)
         if with_hand:
             hf, ht = self._hand_wrench[:3], self._hand_wrench[3:]
             f = f + hf
             tau = tau + ht + _cross(d.xipos[self._handle] - origin, hf)
-        return np.concatenate([r.T @ f, r.T @ tau])
+        out = np.empty(6)
+        out[:3] = r.T @ f
+        out[3:] = r.T @ tau
+        return out
 
-    def _measure(self, contacts: tuple[np.ndarray, np.ndarray] | None = None) -> RobotState:
+    def _measure(self, contacts: tuple[np.ndarray, np.ndarray] | None = None,
+                 total: np.ndarray | None = None) -> RobotState:
         d = self.data
         forces, points = self._contacts() if contacts is None else contacts
-        w_in = self._external(self._s_in, forces, points, with_hand=True)
-        w_out = self._external(self._s_out, forces, points, with_hand=False)
-        if self._sigma.any():
-            w_in = w_in + self._rng.normal(0.0, 1.0, 6) * self._sigma
-            w_out = w_out + self._rng.normal(0.0, 1.0, 6) * self._sigma
+        if total is None:
+            total = forces.sum(axis=0)
+        w_in = self._external(self._s_in, total, forces, points, with_hand=True)
+        w_out = self._external(self._s_out, total, forces, points, with_hand=False)
+        if self._noisy:
+            # one draw of 12 is the same stream as two draws of 6 (S_in, then S_out)
+            z = self._rng.normal(0.0, 1.0, 12)
+            w_in = w_in + z[:6] * self._sigma
+            w_out = w_out + z[6:] * self._sigma
         mujoco.mju_mat2Quat(self._quatbuf, d.site_xmat[self._tip])
         q = self._quatbuf.copy()
         return RobotState(
@@ -355,18 +380,25 @@ class Cell:
             quaternion=q if q[0] >= 0 else -q, wrench_inner=w_in, wrench_outer=w_out,
         )
 
-    def _check(self, contact_forces: np.ndarray) -> None:
+    def _check(self, contact_force: np.ndarray | None) -> None:
+        """Raise :class:`SimulationError` if the state left the valid range.
+
+        ``contact_force`` is the total force of the mold on the tip ({B}, N), ``None``
+        without contact.
+        """
         d = self.data
         t = float(d.time)
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
             raise SimulationError(f"t={t:.3f} s: the simulation diverged (non-finite joint state)")
-        for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
-                  mujoco.mjtWarning.mjWARN_BADQVEL):
-            if d.warning[w].number > 0:
-                raise SimulationError(f"t={t:.3f} s: the simulation became unstable ({w.name})")
+        if d.warning.number[self._warnings].any():
+            for w in _INSTABILITY_WARNINGS:
+                if d.warning[w].number > 0:
+                    raise SimulationError(
+                        f"t={t:.3f} s: the simulation became unstable ({w.name})")
         q = d.qpos[:6]
-        if np.any(q < self._q_lo) or np.any(q > self._q_hi):
-            j = int(np.argmax((q < self._q_lo) | (q > self._q_hi)))
+        out_of_range = (q < self._q_lo) | (q > self._q_hi)
+        if out_of_range.any():
+            j = int(np.argmax(out_of_range))
             raise SimulationError(
                 f"t={t:.3f} s: joint {JOINT_NAMES[j]} reached its limit "
                 f"({np.degrees(q[j]):.1f} deg)"
@@ -376,8 +408,8 @@ class Cell:
                 f"t={t:.3f} s: the compliant tip pad bottomed out "
                 f"({-d.qpos[6] * 1e3:.1f} mm; force {-d.qpos[6] * self.config.pad_stiffness:.0f} N)"
             )
-        if len(contact_forces):
-            f = float(np.linalg.norm(contact_forces.sum(axis=0)))
+        if contact_force is not None:
+            f = math.sqrt(contact_force.dot(contact_force))  # as np.linalg.norm computes it
             if f > self.config.max_contact_force:
                 raise SimulationError(
                     f"t={t:.3f} s: runaway contact force {f:.0f} N at the tool tip "

@@ -8,6 +8,7 @@ iterate. It runs on its own ``MjData`` so the simulation state is never touched.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -53,6 +54,8 @@ class DlsIk:
         self._err_q = np.zeros(4)
         self._err_r = np.zeros(3)
         self._err = np.zeros(6)
+        self._damp = self.lam2 * np.eye(6)  # λ² I of the normal equations, built once
+        self._q = np.zeros(n_joints)
 
     def _error(self, position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
         d = self.data
@@ -93,11 +96,15 @@ class DlsIk:
             mujoco.mj_comPos(self.model, d)
             mujoco.mj_jacSite(self.model, d, self._jac[:3], self._jac[3:], self.site)
             j = self._jac[:, :self.n]
-            dq = j.T @ np.linalg.solve(j @ j.T + self.lam2 * np.eye(6), e)
-            d.qpos[:self.n] = np.clip(d.qpos[:self.n] + dq, self.lo, self.hi)
+            dq = j.T @ np.linalg.solve(j @ j.T + self._damp, e)
+            # clip to the joint limits (np.clip's dispatch costs more than the two ufuncs)
+            q = np.add(d.qpos[:self.n], dq, out=self._q)
+            np.maximum(q, self.lo, out=q)
+            d.qpos[:self.n] = np.minimum(q, self.hi, out=q)
             e = self._error(position, quaternion)
+        # the Euclidean norms, as np.linalg.norm computes them for a 1-D float vector
         return IkResult(
             q=d.qpos[:self.n].copy(),
-            position_error=float(np.linalg.norm(e[:3])),
-            rotation_error=float(np.linalg.norm(e[3:])),
+            position_error=math.sqrt(e[:3].dot(e[:3])),
+            rotation_error=math.sqrt(e[3:].dot(e[3:])),
         )
