@@ -61,10 +61,15 @@ _INSTABILITY_WARNINGS = (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjW
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` along the last axis (np.cross costs ~20 µs on small arrays, np.stack ~5)."""
+    """``a × b`` along the last axis, ``a`` and ``b`` of the same shape; C-ordered result.
+
+    np.cross costs ~20 µs on small arrays, np.stack ~5 µs. The result must be C-ordered
+    (as np.stack's was): a sum over its first axis then adds row by row, while on other
+    layouts numpy sums pairwise and rounds differently.
+    """
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out = np.empty(a.shape)
     out[..., 0] = a1 * b2 - a2 * b1
     out[..., 1] = a2 * b0 - a0 * b2
     out[..., 2] = a0 * b1 - a1 * b0
@@ -175,7 +180,8 @@ class Cell:
         """
         q_target = self._solve_ik(position, quaternion)
         step = self.control_period * JOINT_SPEED
-        q1 = self._q_ref + np.clip(q_target - self._q_ref, -step, step)
+        # rate limit: clip the joint increments to ±step (np.clip's dispatch is slower)
+        q1 = self._q_ref + np.minimum(np.maximum(q_target - self._q_ref, -step), step)
         self._advance(q1)
 
     @property
@@ -329,15 +335,17 @@ class Cell:
         geom1 = con.geom1
         tip = self._tip_geom
         which = np.flatnonzero((geom1 == tip) | (con.geom2 == tip))
-        frames = con.frame
-        forces = np.empty((len(which), 3))
+        k = len(which)
+        local = np.empty((k, 3, 1))  # force in the contact frame: normal, tangent, tangent
         f6 = self._f6
         for row, i in enumerate(which):
-            sign = -1.0 if geom1[i] == tip else 1.0
             mujoco.mj_contactForce(self.model, d, i, f6)
-            # contact frame rows: normal (from geom1 to geom2) and tangents, in {B}; the
-            # force is the one geom1 exerts on geom2
-            forces[row] = sign * (frames[i].reshape(3, 3).T @ f6[:3])
+            local[row, :, 0] = f6[:3]
+        # contact frame rows: normal (from geom1 to geom2) and tangents, in {B}; the force is
+        # the one geom1 exerts on geom2, so it is reversed where the tip is geom1
+        frames_t = con.frame[which].reshape(k, 3, 3).transpose(0, 2, 1)
+        sign = np.where(geom1[which] == tip, -1.0, 1.0)[:, None]
+        forces = sign * np.matmul(frames_t, local)[:, :, 0]
         return forces, con.pos[which]
 
     def _external(self, site: int, total: np.ndarray, forces: np.ndarray, points: np.ndarray,
@@ -350,11 +358,17 @@ class Cell:
         r = d.site_xmat[site].reshape(3, 3)
         origin = d.site_xpos[site]
         f = total
-        tau = _cross(points - origin, forces).sum(axis=0)
-        if with_hand:
+        # (the moment sum of no contacts is +0, as np.zeros)
+        tau = _cross(points - origin, forces).sum(axis=0) if len(forces) else np.zeros(3)
+        if with_hand and self._hand is not None:
+            # (without a hand its wrench is zero: adding it would change nothing)
             hf, ht = self._hand_wrench[:3], self._hand_wrench[3:]
             f = f + hf
-            tau = tau + ht + _cross(d.xipos[self._handle] - origin, hf)
+            # moment of the hand's force about the origin, r × f on plain floats (the same
+            # IEEE operations as _cross, without the numpy call overhead on 3-vectors)
+            rx, ry, rz = (d.xipos[self._handle] - origin).tolist()
+            fx, fy, fz = hf.tolist()
+            tau = tau + ht + np.array([ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx])
         out = np.empty(6)
         out[:3] = r.T @ f
         out[3:] = r.T @ tau
