@@ -160,8 +160,12 @@ class Cell:
         self.set_noise(config.noise_force, config.noise_torque, seed)
         self._q_ref = SEED_JOINTS.copy()
         self._state: RobotState | None = None
+        # mj_step2 may reuse the position/velocity stages of the last mj_forward (see
+        # _advance); it integrates with Euler or implicit, never RK4
+        self._split_step = m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
         self.data.qpos[:6] = SEED_JOINTS
         mujoco.mj_forward(m, self.data)
+        self._forwarded = True
 
     # ------------------------------------------------------------------ Robot interface
     def read(self) -> RobotState:
@@ -216,6 +220,7 @@ class Cell:
         self._q_ref = res.q.copy()
         self._hand_wrench[:] = 0.0
         mujoco.mj_forward(self.model, d)
+        self._forwarded = True
         self._state = self._measure()
 
     def set_hand(self, hand: HandModel | None) -> None:
@@ -236,6 +241,7 @@ class Cell:
         """Set the sliding friction coefficient between tip and mold."""
         self.model.geom_friction[self._mold_geom, 0] = mu
         self.model.geom_friction[self._tip_geom, 0] = mu
+        self._forwarded = False  # the contacts of the last mj_forward have the old friction
 
     @property
     def hand_wrench(self) -> np.ndarray:
@@ -300,9 +306,21 @@ class Cell:
         ff = self._lead * qd_ref
         for k in range(n):
             d.ctrl[:] = q0 + dq * ((k + 1) / n) + ff
-            mujoco.mj_step(m, d)
+            if k == 0 and self._forwarded and self._split_step:
+                # The state has not moved since the mj_forward that produced the last
+                # readings, so its position and velocity stages (kinematics, collisions,
+                # passive and bias forces) are current: mj_step2 does the rest of mj_step
+                # (actuation with the new ctrl, the new hand wrench, constraint solve,
+                # integration). The state checks of mj_step1 still run first (a reset on a
+                # bad state leaves a warning that _check turns into a SimulationError).
+                mujoco.mj_checkPos(m, d)
+                mujoco.mj_checkVel(m, d)
+                mujoco.mj_step2(m, d)
+            else:
+                mujoco.mj_step(m, d)
         self._q_ref = q1.copy()
         mujoco.mj_forward(m, d)
+        self._forwarded = True
         if self._hand is not None:
             # The hand's wrench is evaluated once per control period, on the state the
             # controllers are about to read, and held on the handle through the next period.
