@@ -118,6 +118,10 @@ class Cell:
         The tool stack offsets along the flange z axis.
     control_period : float
         Duration of one :meth:`command`, s.
+    model, data : mujoco.MjModel, mujoco.MjData
+        The simulation, for inspection. Change it only through the methods above: a
+        :meth:`command` starts from the kinematics and contacts of the last
+        ``mj_forward`` the cell made.
     """
 
     def __init__(self, config: CellConfig, mold: MoldField, seed: int = 0) -> None:
