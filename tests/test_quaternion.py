@@ -67,3 +67,11 @@ def test_make_continuous() -> None:
     c = Q.make_continuous(q)
     assert np.all(np.einsum("ij,ij->i", c[1:], c[:-1]) >= 0)
     assert np.allclose(Q.angular_distance(c, q), 0.0)
+
+
+def test_rotvec_between_matches_the_vectorised_toolkit(rng: np.random.Generator) -> None:
+    for q1, q0 in zip(_random_quats(rng, 20), _random_quats(rng, 20), strict=True):
+        ref = Q.rotvec_from_quat(Q.quat_mul(q1, Q.quat_conj(q0)))
+        assert np.allclose(Q.rotvec_between(q1, q0), ref, atol=1e-12)
+        assert np.allclose(Q.rotvec_between(q1, -q0), ref, atol=1e-12)  # either hemisphere
+    assert np.allclose(Q.rotvec_between([1.0, 0, 0, 0], [1.0, 0, 0, 0]), 0.0)

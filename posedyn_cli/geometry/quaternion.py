@@ -13,6 +13,8 @@ Conventions
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
@@ -154,3 +156,23 @@ def rotation_matrix(q: np.ndarray) -> np.ndarray:
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
         [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
     ])
+
+
+def rotvec_between(q1: ArrayLike, q0: ArrayLike) -> NDArray[np.float64]:
+    """Rotation vector (rad, world frame) of ``q1 ⊗ q0*`` for single unit quaternions.
+
+    The shortest rotation that takes ``q0`` to ``q1``. Scalar code for control loops: the
+    vectorised functions above cost ~50 µs per call on one pose.
+    """
+    aw, ax, ay, az = (float(c) for c in q1)
+    bw, bx, by, bz = (float(c) for c in q0)
+    # q1 ⊗ conj(q0)
+    w = aw * bw + ax * bx + ay * by + az * bz
+    x = -aw * bx + ax * bw - ay * bz + az * by
+    y = -aw * by + ax * bz + ay * bw - az * bx
+    z = -aw * bz - ax * by + ay * bx + az * bw
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    s = math.sqrt(x * x + y * y + z * z)
+    fac = 2.0 * math.atan2(s, w) / s if s > 1e-12 else 2.0 / max(w, 1e-12)
+    return np.array([x * fac, y * fac, z * fac])

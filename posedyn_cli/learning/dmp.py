@@ -59,6 +59,7 @@ from posedyn_cli.geometry.quaternion import (
     angular_distance,
     make_continuous,
     quat_normalize,
+    rotvec_between,
 )
 from posedyn_cli.interfaces.planner import PlannerStep
 from posedyn_cli.io.model_file import ModelFile, save_model
@@ -84,25 +85,6 @@ _RK4 = DMP_STEP_FUNCTIONS[DEFAULT_DMP_STEP_FUNCTION]
 def _rk4_step(last_t: float, t: float, *args: Any, **kwargs: Any) -> None:
     """movement_primitives' RK4 DMP step with its forcing-term times put back one period."""
     _RK4(2.0 * last_t - t, last_t, *args, **kwargs)
-
-
-def _rotvec_between(q1: np.ndarray, q0: np.ndarray) -> np.ndarray:
-    """Rotation vector (rad, world frame) of ``q1 ⊗ q0*`` for single unit quaternions.
-
-    Scalar code: the vectorised toolkit costs ~50 µs per call on one pose.
-    """
-    aw, ax, ay, az = (float(c) for c in q1)
-    bw, bx, by, bz = (float(c) for c in q0)
-    # q1 ⊗ conj(q0)
-    w = aw * bw + ax * bx + ay * by + az * bz
-    x = -aw * bx + ax * bw - ay * bz + az * by
-    y = -aw * by + ax * bz + ay * bw - az * bx
-    z = -aw * bz - ax * by + ay * bx + az * bw
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    s = math.sqrt(x * x + y * y + z * z)
-    fac = 2.0 * math.atan2(s, w) / s if s > 1e-12 else 2.0 / max(w, 1e-12)
-    return np.array([x * fac, y * fac, z * fac])
 
 
 def _check_variant(variant: str) -> str:
@@ -617,7 +599,7 @@ class DmpPlanner:
         p_next = dmp.current_y[:3].copy()
         q_next = dmp.current_y[3:].copy()
         v = (p_next - p_meas) / dt
-        w = _rotvec_between(q_next, q_meas) / dt
+        w = rotvec_between(q_next, q_meas) / dt
         t = float(dmp.t)
         index = float(np.interp(t, self.fit.demo_t, self._index))
         d = p_meas - self._goal_position

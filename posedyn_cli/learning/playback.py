@@ -24,11 +24,9 @@ import numpy as np
 from posedyn_cli.errors import DataError
 from posedyn_cli.geometry.quaternion import (
     make_continuous,
-    quat_conj,
-    quat_mul,
     quat_normalize,
     quat_slerp,
-    rotvec_from_quat,
+    rotvec_between,
 )
 from posedyn_cli.interfaces.planner import PlannerStep
 from posedyn_cli.io.trajectory import Trajectory
@@ -181,7 +179,7 @@ class OfflinePlanner:
         self._time += dt
         self._at_time = p1, q1, index = self.reference(self._time)
         v = (p1 - p0) / dt
-        w = rotvec_from_quat(quat_mul(q1, quat_conj(q0))) / dt
+        w = rotvec_between(q1, q0) / dt
         offset = np.asarray(position, dtype=np.float64) - self.positions[-1]
         distance = float(np.linalg.norm(offset))
         done = self._time >= self.duration and distance < self.goal_tolerance

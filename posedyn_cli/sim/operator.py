@@ -29,7 +29,7 @@ from typing import Protocol
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from posedyn_cli.geometry.quaternion import rotvec_from_quat
+from posedyn_cli.geometry.quaternion import rotvec_between
 from posedyn_cli.sim.config import OperatorConfig
 
 
@@ -113,22 +113,9 @@ class Grip:
             qt = np.asarray(tg.quaternion, dtype=np.float64)
             if np.dot(q, qt) < 0:
                 qt = -qt
-            err = _rotvec_between(qt, q)
+            err = rotvec_between(qt, q)
             out[3:] = c.rot_stiffness * err - c.rot_damping * angular_velocity
         return out
-
-
-def _rotvec_between(target: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """Rotation vector (rad, {B}) of ``target ⊗ current⁻¹``."""
-    w1, x1, y1, z1 = target
-    w2, x2, y2, z2 = current[0], -current[1], -current[2], -current[3]
-    q = np.array([
-        w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-        w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-        w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-        w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-    ])
-    return rotvec_from_quat(q)
 
 
 def smooth_noise(rng: np.random.Generator, t: np.ndarray, rms: float,
