@@ -52,9 +52,14 @@ class Admittance6D:
 
     def update(self, wrench: np.ndarray, dt: float) -> np.ndarray:
         """One step of eq. 3; returns the new commanded twist (a copy)."""
-        m = np.asarray(self.params.mass)
-        b = np.asarray(self.params.damping)
-        self.velocity = self.velocity + dt * (np.asarray(wrench, float) - b * self.velocity) / m
+        # plain floats, element by element (the same rounding as the array expression
+        # ``v + dt * (F - B v) / M``, without six small-array operations a period)
+        v = np.asarray(self.velocity, float).tolist()
+        f = np.asarray(wrench, float).tolist()
+        m, b = self.params.mass, self.params.damping
+        self.velocity = np.array(
+            [vi + dt * (fi - bi * vi) / mi for vi, fi, bi, mi in zip(v, f, b, m, strict=True)]
+        )
         return self.velocity.copy()
 
 

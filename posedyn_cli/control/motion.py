@@ -22,7 +22,8 @@ import numpy as np
 
 from posedyn_cli.control.admittance import Admittance6D, AdmittanceParams
 from posedyn_cli.control.force_admittance import AdmittanceC, AdmittanceCParams
-from posedyn_cli.geometry.quaternion import rotation_matrix
+from posedyn_cli.geometry.quaternion import tool_axis
+from posedyn_cli.geometry.vector import norm
 from posedyn_cli.interfaces.planner import PlannerStep
 
 
@@ -54,7 +55,7 @@ class SpeedLimits:
         w = np.asarray(angular, float)
         if not self.enabled:
             return v, w
-        nv, nw = float(np.linalg.norm(v)), float(np.linalg.norm(w))
+        nv, nw = norm(v), norm(w)
         if nv > self.linear:
             v = v * (self.linear / nv)
         if nw > self.angular:
@@ -108,11 +109,12 @@ def integrate_pose(
     """
     p = np.asarray(position, float) + dt * np.asarray(linear, float)
     # exp(ω dt / 2) ⊗ q, written out for one pose (this runs every control period)
-    wx, wy, wz = (0.5 * dt * float(v) for v in angular)
+    w0, w1, w2 = np.asarray(angular, float).tolist()
+    wx, wy, wz = 0.5 * dt * w0, 0.5 * dt * w1, 0.5 * dt * w2
     half = math.sqrt(wx * wx + wy * wy + wz * wz)
     k = math.sin(half) / half if half > 1e-12 else 1.0 - half * half / 6.0
     a0, a1, a2, a3 = math.cos(half), k * wx, k * wy, k * wz
-    b0, b1, b2, b3 = (float(v) for v in quaternion)
+    b0, b1, b2, b3 = np.asarray(quaternion, float).tolist()
     q = np.array(
         [
             a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
@@ -121,7 +123,7 @@ def integrate_pose(
             a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
         ]
     )
-    return p, q / math.sqrt(float(q @ q))
+    return p, q / math.sqrt(float(q.dot(q)))
 
 
 @dataclass(frozen=True)
@@ -158,7 +160,7 @@ class NormalAxis:
             raise ValueError("approach_speed must be > 0")
 
     def planner_velocity(
-        self, linear: np.ndarray, z_axis: np.ndarray, subtask: str
+        self, linear: np.ndarray, z_axis: np.ndarray | tuple[float, float, float], subtask: str
     ) -> tuple[np.ndarray, float]:
         """The planner's linear velocity as used, and its component along z_E (m/s).
 
@@ -167,7 +169,8 @@ class NormalAxis:
         v = np.asarray(linear, float)
         if self.mode == "shared":
             return v, 0.0
-        vn = float(v @ z_axis)
+        z_axis = np.asarray(z_axis, float)
+        vn = float(v.dot(z_axis))
         if subtask == "execute":
             keep = 0.0
         elif subtask == "reach":
@@ -247,8 +250,10 @@ class ContactMotion:
         """
         if self.normal_axis.mode != "force" or not executing:
             return position
-        z_axis = rotation_matrix(quaternion)[:, 2]
-        return np.asarray(position, float) + self.normal_offset * z_axis
+        z0, z1, z2 = tool_axis(quaternion)
+        p0, p1, p2 = np.asarray(position, float).tolist()
+        c = self.normal_offset
+        return np.array([p0 + c * z0, p1 + c * z1, p2 + c * z2])
 
     def command(
         self,
@@ -279,8 +284,8 @@ class ContactMotion:
             "force"`` only.
         """
         dvz = self.admittance.update(desired_force - contact_force, dt)
-        z_axis = rotation_matrix(quaternion)[:, 2]
-        correction = np.concatenate([dvz * z_axis, np.zeros(3)])
+        z_axis = tool_axis(quaternion)
+        correction = np.array([dvz * z_axis[0], dvz * z_axis[1], dvz * z_axis[2], 0.0, 0.0, 0.0])
         v_plan, vn = self.normal_axis.planner_velocity(
             step.linear_velocity, z_axis, "execute" if executing else "reach"
         )
@@ -371,9 +376,7 @@ class InteractionMotion:
         twist = self.admittance.update(wrench, dt)
         v_plan = np.asarray(step.linear_velocity, float)
         if self.normal_axis.mode != "shared":
-            v_plan, _ = self.normal_axis.planner_velocity(
-                v_plan, rotation_matrix(quaternion)[:, 2], "interact"
-            )
+            v_plan, _ = self.normal_axis.planner_velocity(v_plan, tool_axis(quaternion), "interact")
         v, w = self.limits.apply(
             v_plan + twist[:3], np.asarray(step.angular_velocity, float) + twist[3:]
         )
@@ -383,5 +386,5 @@ class InteractionMotion:
 
 def _shrink(v: np.ndarray, band: float) -> np.ndarray:
     """``v`` shortened by ``band`` (zero inside it), direction kept."""
-    n = float(np.linalg.norm(v))
+    n = norm(v)
     return v * (max(n - band, 0.0) / n) if n > band else np.zeros(3)

@@ -19,26 +19,28 @@ from posedyn_cli.geometry.quaternion import rotation_matrix
 from posedyn_cli.interfaces.robot import RobotState, ToolGeometry
 
 
+def _tool_wrench(wrench: np.ndarray, origin: float, tip: float) -> list[float]:
+    """A reading moved from its sensor origin to the tip (eqs. 2/7), in tool axes.
+
+    The sensor origin sits at ``origin − tip`` along the tool z axis from the tip, so in
+    tool axes the lever is ``[0, 0, d]`` and ``τ_tip = τ + [0, 0, d] × f``; written out in
+    plain floats (no ``np.cross``: this runs every control period).
+    """
+    d = origin - tip
+    f0, f1, f2, t0, t1, t2 = np.asarray(wrench, float).tolist()
+    return [f0, f1, f2, t0 - d * f1, t1 + d * f0, t2]
+
+
 def _about_tip(
     wrench: np.ndarray, origin: float, tip: float, rotation: np.ndarray | None
 ) -> np.ndarray:
-    """Move a reading from its sensor origin to the tip (eqs. 2/7) and rotate it by ``rotation``.
-
-    The sensor origin sits at ``origin − tip`` along the tool z axis from the tip, so in
-    tool axes the lever is ``[0, 0, d]`` and ``τ_tip = τ + [0, 0, d] × f``; written out
-    (no ``np.cross``: this runs every control period).
-    """
-    d = origin - tip
-    f0, f1, f2 = float(wrench[0]), float(wrench[1]), float(wrench[2])
-    tool = np.array(
-        [f0, f1, f2, float(wrench[3]) - d * f1, float(wrench[4]) + d * f0, float(wrench[5])]
-    )
+    """Move a reading from its sensor origin to the tip and rotate it by ``rotation``."""
+    tool = _tool_wrench(wrench, origin, tip)
     if rotation is None:
-        return tool
-    out = np.empty(6)
-    out[:3] = rotation @ tool[:3]
-    out[3:] = rotation @ tool[3:]
-    return out
+        return np.array(tool)
+    # one batched matrix-vector product: the same BLAS gemv (and rounding) per 3-vector as
+    # ``rotation @ v`` for the force and the torque
+    return (rotation @ np.array(tool).reshape(2, 3, 1)).reshape(6)
 
 
 def operator_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> np.ndarray:
@@ -59,15 +61,17 @@ def operator_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> 
         ``[f, τ]``, N and N·m: the push of the hand on the tool (a hand pulling along +x_B
         gives ``f_x > 0`` in frame ``"B"``).
     """
-    if frame == "B":
-        rot = rotation_matrix(state.quaternion)
-    elif frame == "E":
-        rot = None
-    else:
+    if frame not in ("B", "E"):
         raise ValueError(f"frame must be 'B' or 'E', got {frame!r}")
-    w_in = _about_tip(np.asarray(state.wrench_inner, float), tool.inner_sensor, tool.tip, rot)
-    w_out = _about_tip(np.asarray(state.wrench_outer, float), tool.outer_sensor, tool.tip, rot)
-    return w_in - w_out
+    w_in = _tool_wrench(state.wrench_inner, tool.inner_sensor, tool.tip)
+    w_out = _tool_wrench(state.wrench_outer, tool.outer_sensor, tool.tip)
+    if frame == "B":
+        # each reading is rotated on its own, then subtracted (R a − R b, not R (a − b)):
+        # four 3-vectors, one batched matrix-vector product
+        rot = rotation_matrix(state.quaternion)
+        both = (rot @ np.array([w_in, w_out]).reshape(4, 3, 1)).reshape(2, 6).tolist()
+        w_in, w_out = both
+    return np.array([a - b for a, b in zip(w_in, w_out, strict=True)])
 
 
 def inner_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> np.ndarray:
@@ -75,7 +79,7 @@ def inner_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> np.
     if frame not in ("B", "E"):
         raise ValueError(f"frame must be 'B' or 'E', got {frame!r}")
     rot = rotation_matrix(state.quaternion) if frame == "B" else None
-    return _about_tip(np.asarray(state.wrench_inner, float), tool.inner_sensor, tool.tip, rot)
+    return _about_tip(state.wrench_inner, tool.inner_sensor, tool.tip, rot)
 
 
 def contact_wrench(state: RobotState, tool: ToolGeometry) -> np.ndarray:
@@ -83,4 +87,4 @@ def contact_wrench(state: RobotState, tool: ToolGeometry) -> np.ndarray:
 
     ``F_e[2] > 0`` when the tool presses on the surface along +z_E.
     """
-    return -_about_tip(np.asarray(state.wrench_outer, float), tool.outer_sensor, tool.tip, None)
+    return np.array([-v for v in _tool_wrench(state.wrench_outer, tool.outer_sensor, tool.tip)])

@@ -165,14 +165,27 @@ def quat_from_matrix(m: ArrayLike) -> NDArray[np.float64]:
 def rotation_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of one unit quaternion ``(w, x, y, z)`` (closed form, for control loops;
     no SciPy call overhead)."""
-    w, x, y, z = (float(v) for v in q)
+    w, x, y, z = np.asarray(q, float).tolist()
     return np.array(
         [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+            1 - 2 * (y * y + z * z),
+            2 * (x * y - w * z),
+            2 * (x * z + w * y),
+            2 * (x * y + w * z),
+            1 - 2 * (x * x + z * z),
+            2 * (y * z - w * x),
+            2 * (x * z - w * y),
+            2 * (y * z + w * x),
+            1 - 2 * (x * x + y * y),
         ]
-    )
+    ).reshape(3, 3)
+
+
+def tool_axis(q: np.ndarray) -> tuple[float, float, float]:
+    """The third column of :func:`rotation_matrix` (the z axis of the rotated frame), as
+    plain floats with the same rounding; for control loops that need that axis alone."""
+    w, x, y, z = np.asarray(q, float).tolist()
+    return 2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)
 
 
 def rotvec_between(q1: np.ndarray, q0: np.ndarray) -> NDArray[np.float64]:
