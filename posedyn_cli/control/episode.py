@@ -37,7 +37,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from posedyn_cli.control.motion import ContactMotion, InteractionMotion
-from posedyn_cli.control.sensing import contact_wrench, inner_wrench, operator_wrench
+from posedyn_cli.control.sensing import inner_wrench, tip_wrenches
 from posedyn_cli.control.supervisor import (
     DONE,
     EXECUTE,
@@ -47,6 +47,7 @@ from posedyn_cli.control.supervisor import (
 )
 from posedyn_cli.errors import SimulationError
 from posedyn_cli.geometry.quaternion import rotation_matrix
+from posedyn_cli.geometry.vector import norm
 from posedyn_cli.interfaces.events import Event
 from posedyn_cli.interfaces.planner import Planner, PlannerStep
 from posedyn_cli.interfaces.robot import Robot, RobotState
@@ -83,7 +84,7 @@ class EpisodeLog:
     (:class:`~posedyn_cli.interfaces.subtask.Subtask`).
     """
 
-    rows: dict[str, list] = field(default_factory=lambda: {k: [] for k in LOG_FIELDS})
+    periods: list[dict[str, object]] = field(default_factory=list)
     events: list[Event] = field(default_factory=list)
     wall_time: float = 0.0
     aborted: bool = False
@@ -91,18 +92,28 @@ class EpisodeLog:
     final_subtask: Subtask = REACH
 
     def append(self, **values: object) -> None:
-        """Add one period."""
-        for k in LOG_FIELDS:
-            self.rows[k].append(values[k])
+        """Add one period (every name of :data:`LOG_FIELDS`, nothing else)."""
+        if len(values) != len(LOG_FIELDS):
+            missing = sorted(set(LOG_FIELDS) - set(values))
+            extra = sorted(set(values) - set(LOG_FIELDS))
+            raise KeyError(f"episode log row: missing {missing}, unknown {extra}")
+        # the row is kept as given (one dict a period); arrays() turns it into columns
+        self.periods.append(values)
+
+    @property
+    def rows(self) -> dict[str, list]:
+        """The log as one list per name of :data:`LOG_FIELDS`."""
+        return {k: [row[k] for row in self.periods] for k in LOG_FIELDS}
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The log as numpy arrays (``subtask`` as int64 :class:`Subtask` codes)."""
-        out = {k: np.asarray(v) for k, v in self.rows.items() if k != "subtask"}
-        out["subtask"] = np.array([int(s) for s in self.rows["subtask"]], dtype=np.int64)
+        rows = self.rows
+        out = {k: np.asarray(v) for k, v in rows.items() if k != "subtask"}
+        out["subtask"] = np.array([int(s) for s in rows["subtask"]], dtype=np.int64)
         return out
 
     def __len__(self) -> int:
-        return len(self.rows["t"])
+        return len(self.periods)
 
 
 @dataclass
@@ -175,10 +186,9 @@ def run_episode(
     wall0 = time.perf_counter()
     while True:
         t = state.t - t0
-        fe = contact_wrench(state, tool)
-        op_b = operator_wrench(state, tool, "B")
+        fe, op_b, op_e = tip_wrenches(state, tool)
         if params.interaction_wrench == "operator":
-            fi = op_b if params.interaction_frame == "B" else operator_wrench(state, tool, "E")
+            fi = op_b if params.interaction_frame == "B" else op_e
         else:
             fi = inner_wrench(state, tool, params.interaction_frame)
         before = sup.subtask
@@ -215,7 +225,7 @@ def run_episode(
         if (
             command_base == "measured"
             or sub != before
-            or _norm(base_p - state.position) > rebase_distance
+            or norm(base_p - state.position) > rebase_distance
         ):
             base_p, base_q = np.array(state.position, float), np.array(state.quaternion, float)
         if sup.finished:
@@ -246,7 +256,7 @@ def run_episode(
                 )
                 row_subtask = sub
                 cmd_p, cmd_q, dvz = state.position, state.quaternion, 0.0
-        if not np.isfinite(fd):
+        if not math.isfinite(fd):
             fd = 0.0  # only on a stopped run's last row (logged, never commanded)
         log.append(
             t=t,
@@ -333,13 +343,21 @@ def _non_finite(**values: object) -> str:
     return ", ".join(bad)
 
 
-def _norm(v: np.ndarray) -> float:
-    """Euclidean norm of a float vector, as ``np.linalg.norm`` computes it (sqrt of dot)."""
-    return math.sqrt(float(v.dot(v)))
-
-
 def _non_finite_step(step: PlannerStep) -> str:
     """Names of the non-finite parts of a planner output (empty when it is finite)."""
+    # the fast path of _non_finite, without building its keyword arguments each period
+    try:
+        total = (
+            sum(step.linear_velocity.tolist())
+            + sum(step.angular_velocity.tolist())
+            + sum(step.position.tolist())
+            + sum(step.quaternion.tolist())
+            + float(step.demo_index)
+        )
+    except (AttributeError, TypeError, ValueError):
+        total = math.nan
+    if math.isfinite(total):
+        return ""
     return _non_finite(
         linear_velocity=step.linear_velocity,
         angular_velocity=step.angular_velocity,

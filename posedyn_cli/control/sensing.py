@@ -13,6 +13,8 @@ and {E} share the tool orientation and sit on the tool axis at the offsets of
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from posedyn_cli.geometry.quaternion import rotation_matrix
@@ -66,12 +68,52 @@ def operator_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> 
     w_in = _tool_wrench(state.wrench_inner, tool.inner_sensor, tool.tip)
     w_out = _tool_wrench(state.wrench_outer, tool.outer_sensor, tool.tip)
     if frame == "B":
-        # each reading is rotated on its own, then subtracted (R a − R b, not R (a − b)):
-        # four 3-vectors, one batched matrix-vector product
-        rot = rotation_matrix(state.quaternion)
-        both = (rot @ np.array([w_in, w_out]).reshape(4, 3, 1)).reshape(2, 6).tolist()
-        w_in, w_out = both
-    return np.array([a - b for a, b in zip(w_in, w_out, strict=True)])
+        w_in, w_out = _rotated_pair(rotation_matrix(state.quaternion), w_in, w_out)
+    return _difference(w_in, w_out)
+
+
+def tip_wrenches(state: RobotState, tool: ToolGeometry) -> TipWrenches:
+    """The wrenches the control loop reads each period, from one pass over the readings.
+
+    The same values as :func:`contact_wrench`, ``operator_wrench(state, tool, "B")`` and
+    ``operator_wrench(state, tool, "E")``, computed once (one rotation matrix, one batched
+    matrix-vector product).
+    """
+    w_in = _tool_wrench(state.wrench_inner, tool.inner_sensor, tool.tip)
+    w_out = _tool_wrench(state.wrench_outer, tool.outer_sensor, tool.tip)
+    b_in, b_out = _rotated_pair(rotation_matrix(state.quaternion), w_in, w_out)
+    return TipWrenches(
+        np.array([-v for v in w_out]), _difference(b_in, b_out), _difference(w_in, w_out)
+    )
+
+
+class TipWrenches(NamedTuple):
+    """The result of :func:`tip_wrenches` (each ndarray, shape (6,), ``[f, τ]`` about the tip)."""
+
+    contact: np.ndarray
+    """``F_e`` in {E} (:func:`contact_wrench`)."""
+    operator_b: np.ndarray
+    """The operator's wrench in {B} axes."""
+    operator_e: np.ndarray
+    """The operator's wrench in {E} axes."""
+
+
+def _rotated_pair(
+    rotation: np.ndarray, w_in: list[float], w_out: list[float]
+) -> tuple[list[float], list[float]]:
+    """Both tool-axes wrenches rotated by ``rotation``, force and torque each on its own.
+
+    Each reading is rotated, then the two are subtracted by the caller (``R a − R b``, not
+    ``R (a − b)``): four 3-vectors in one batched matrix-vector product, the same BLAS gemv
+    (and rounding) per vector as ``rotation @ v``.
+    """
+    rot = (rotation @ np.array([w_in, w_out]).reshape(4, 3, 1)).reshape(2, 6).tolist()
+    return rot[0], rot[1]
+
+
+def _difference(a: list[float], b: list[float]) -> np.ndarray:
+    """``a − b`` of two 6-vectors of floats."""
+    return np.array([x - y for x, y in zip(a, b, strict=True)])
 
 
 def inner_wrench(state: RobotState, tool: ToolGeometry, frame: str = "B") -> np.ndarray:

@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from posedyn_cli.geometry.vector import norm
 from posedyn_cli.interfaces.events import Event
 from posedyn_cli.interfaces.subtask import Subtask
 
@@ -325,7 +326,7 @@ class Supervisor:
         p = self.params
         fc = np.asarray(contact, float)
         fi = np.asarray(interaction_force, float)
-        magnitude = float(np.linalg.norm(fc))
+        magnitude = norm(fc)
         if magnitude > p.max_contact_force:
             self.abort(
                 t,
@@ -340,7 +341,7 @@ class Supervisor:
             self._best_index = max(self._best_index, demo_index)
             self._progress_t = t
         elif t - self._progress_t > p.stall_time:
-            distance = float(np.linalg.norm(np.asarray(position, float) - self.end_position))
+            distance = norm(np.asarray(position, float) - self.end_position)
             if demo_index >= self.last_index - p.stall_progress:
                 self._go(
                     t,
@@ -368,7 +369,7 @@ class Supervisor:
                 )
                 self._go(t, INTERACT, f"operator force |f_y| {fy:.1f} N, |f_x| {fx:.1f} N{since}")
                 return self.subtask
-            distance = float(np.linalg.norm(np.asarray(position, float) - self.end_position))
+            distance = norm(np.asarray(position, float) - self.end_position)
             if distance <= p.done_distance:
                 self._go(t, DONE, f"end point reached ({1000 * distance:.1f} mm)")
                 return self.subtask
