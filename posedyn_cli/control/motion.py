@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -63,9 +64,9 @@ class SpeedLimits:
         return v, w
 
 
-@dataclass(frozen=True)
-class MotionCommand:
-    """One commanded pose and the twist it came from, all in {B}.
+class MotionCommand(NamedTuple):
+    """One commanded pose and the twist it came from, all in {B} (a named tuple: one is
+    built every control period).
 
     Attributes
     ----------

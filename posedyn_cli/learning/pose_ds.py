@@ -487,16 +487,16 @@ class PoseDSPlanner:
         self.last_capped = int(out[OUT_CAPPED])
         d = pos - self._x_end
         done = False
-        if math.sqrt(float(d @ d)) < self.done_tolerance:
-            c = min(abs(float(quat @ self._q_end)) / math.sqrt(float(quat @ quat)), 1.0)
+        if math.sqrt(float(d.dot(d))) < self.done_tolerance:
+            c = min(abs(float(quat.dot(self._q_end))) / math.sqrt(float(quat.dot(quat))), 1.0)
             done = 2.0 * math.acos(c) < self.done_angle
         return PlannerStep(
-            linear_velocity=out[OUT_V].copy(),
-            angular_velocity=out[OUT_W].copy(),
-            position=out[OUT_POS].copy(),
-            quaternion=out[OUT_QUAT].copy(),
-            demo_index=float(out[OUT_INDEX]),
-            done=done,
+            out[OUT_V].copy(),
+            out[OUT_W].copy(),
+            out[OUT_POS].copy(),
+            out[OUT_QUAT].copy(),
+            float(out[OUT_INDEX]),
+            done,
         )
 
     @property
