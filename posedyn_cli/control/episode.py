@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from posedyn_cli.control.kernels import warm_up as warm_up_kernels
 from posedyn_cli.control.motion import ContactMotion, InteractionMotion
 from posedyn_cli.control.sensing import inner_wrench, tip_wrenches
 from posedyn_cli.control.supervisor import (
@@ -183,6 +184,7 @@ def run_episode(
     interaction.reset()
     base_p, base_q = np.array(state.position, float), np.array(state.quaternion, float)
     last_index = 0.0
+    warm_up_kernels()
     wall0 = time.perf_counter()
     while True:
         t = state.t - t0

@@ -23,6 +23,14 @@ import numpy as np
 
 from posedyn_cli.control.admittance import Admittance6D, AdmittanceParams
 from posedyn_cli.control.force_admittance import AdmittanceC, AdmittanceCParams
+from posedyn_cli.control.kernels import (
+    CMD_ANGULAR,
+    CMD_CORRECTION,
+    CMD_LINEAR,
+    CMD_POSITION,
+    CMD_QUATERNION,
+    command_kernel,
+)
 from posedyn_cli.geometry.quaternion import tool_axis
 from posedyn_cli.geometry.vector import norm
 from posedyn_cli.interfaces.planner import PlannerStep
@@ -285,16 +293,17 @@ class ContactMotion:
             "force"`` only.
         """
         dvz = self.admittance.update(desired_force - contact_force, dt)
-        z_axis = tool_axis(quaternion)
-        correction = np.array([dvz * z_axis[0], dvz * z_axis[1], dvz * z_axis[2], 0.0, 0.0, 0.0])
-        v_plan, vn = self.normal_axis.planner_velocity(
-            step.linear_velocity, z_axis, "execute" if executing else "reach"
-        )
-        if executing and self.normal_axis.mode == "force":
-            self.normal_offset += vn * dt
-        v, w = self.limits.apply(v_plan + correction[:3], step.angular_velocity)
-        p, q = integrate_pose(position, quaternion, v, w, dt)
-        return MotionCommand(p, q, v, w, correction)
+        if self.normal_axis.mode == "shared":
+            v_plan = step.linear_velocity
+        else:
+            v_plan, vn = self.normal_axis.planner_velocity(
+                step.linear_velocity, tool_axis(quaternion), "execute" if executing else "reach"
+            )
+            if executing:
+                self.normal_offset += vn * dt
+        # eq. 14 (v_B + R_E S_z Δv_z), the caps and eq. 15 in one compiled call: the same
+        # values as ``limits.apply`` and ``integrate_pose`` (tests/test_control_kernels.py)
+        return _command(position, quaternion, v_plan, step.angular_velocity, dvz, self.limits, dt)
 
 
 @dataclass
@@ -378,11 +387,55 @@ class InteractionMotion:
         v_plan = np.asarray(step.linear_velocity, float)
         if self.normal_axis.mode != "shared":
             v_plan, _ = self.normal_axis.planner_velocity(v_plan, tool_axis(quaternion), "interact")
-        v, w = self.limits.apply(
-            v_plan + twist[:3], np.asarray(step.angular_velocity, float) + twist[3:]
+        cmd = _command(
+            position,
+            quaternion,
+            v_plan + twist[:3],
+            np.asarray(step.angular_velocity, float) + twist[3:],
+            None,
+            self.limits,
+            dt,
         )
-        p, q = integrate_pose(position, quaternion, v, w, dt)
-        return MotionCommand(p, q, v, w, twist)
+        return cmd._replace(correction=twist)
+
+
+def _command(
+    position: np.ndarray,
+    quaternion: np.ndarray,
+    linear: np.ndarray,
+    angular: np.ndarray,
+    correction_rate: float | None,
+    limits: SpeedLimits,
+    dt: float,
+) -> MotionCommand:
+    """The capped, integrated command of a twist (:func:`command_kernel`).
+
+    ``correction_rate`` (m/s along the tool axis of ``quaternion``) is added to ``linear``
+    first, as admittance C's eq. 14; None adds nothing (a zero correction twist).
+    """
+    max_linear, max_angular = (limits.linear, limits.angular) if limits.enabled else _NO_CAPS
+    out = command_kernel(
+        np.ascontiguousarray(position, dtype=float),
+        np.ascontiguousarray(quaternion, dtype=float),
+        np.ascontiguousarray(linear, dtype=float),
+        np.ascontiguousarray(angular, dtype=float),
+        0.0 if correction_rate is None else float(correction_rate),
+        correction_rate is not None,
+        max_linear,
+        max_angular,
+        float(dt),
+    )
+    return MotionCommand(
+        out[CMD_POSITION],
+        out[CMD_QUATERNION],
+        out[CMD_LINEAR],
+        out[CMD_ANGULAR],
+        out[CMD_CORRECTION],
+    )
+
+
+#: Caps of a :class:`SpeedLimits` that is not enabled.
+_NO_CAPS = (math.inf, math.inf)
 
 
 def _shrink(v: np.ndarray, band: float) -> np.ndarray:

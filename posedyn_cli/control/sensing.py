@@ -17,6 +17,12 @@ from typing import NamedTuple
 
 import numpy as np
 
+from posedyn_cli.control.kernels import (
+    TIP_CONTACT,
+    TIP_OPERATOR_B,
+    TIP_OPERATOR_E,
+    tip_wrenches_kernel,
+)
 from posedyn_cli.geometry.quaternion import rotation_matrix
 from posedyn_cli.interfaces.robot import RobotState, ToolGeometry
 
@@ -76,15 +82,17 @@ def tip_wrenches(state: RobotState, tool: ToolGeometry) -> TipWrenches:
     """The wrenches the control loop reads each period, from one pass over the readings.
 
     The same values as :func:`contact_wrench`, ``operator_wrench(state, tool, "B")`` and
-    ``operator_wrench(state, tool, "E")``, computed once (one rotation matrix, one batched
-    matrix-vector product).
+    ``operator_wrench(state, tool, "E")``, computed once in one compiled call
+    (:func:`~posedyn_cli.control.kernels.tip_wrenches_kernel`, the same rounding).
     """
-    w_in = _tool_wrench(state.wrench_inner, tool.inner_sensor, tool.tip)
-    w_out = _tool_wrench(state.wrench_outer, tool.outer_sensor, tool.tip)
-    b_in, b_out = _rotated_pair(rotation_matrix(state.quaternion), w_in, w_out)
-    return TipWrenches(
-        np.array([-v for v in w_out]), _difference(b_in, b_out), _difference(w_in, w_out)
+    out = tip_wrenches_kernel(
+        np.ascontiguousarray(state.wrench_inner, dtype=float),
+        np.ascontiguousarray(state.wrench_outer, dtype=float),
+        np.ascontiguousarray(state.quaternion, dtype=float),
+        float(tool.inner_sensor - tool.tip),
+        float(tool.outer_sensor - tool.tip),
     )
+    return TipWrenches(out[TIP_CONTACT], out[TIP_OPERATOR_B], out[TIP_OPERATOR_E])
 
 
 class TipWrenches(NamedTuple):
