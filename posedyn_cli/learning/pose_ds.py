@@ -55,17 +55,30 @@ from posedyn_cli.learning.diffeo import Diffeomorphism, fit_diffeomorphism
 from posedyn_cli.learning.force_profile import ForceProfile
 from posedyn_cli.learning.model_checks import check_demo_times, check_dt, check_unit_quaternions
 from posedyn_cli.learning.pose_ds_step import (
+    C_BETA,
+    C_DEMO_DT,
+    C_GATE,
+    C_P_RATIO,
+    C_Q_END,
+    C_ROT_B1,
+    C_SCALE,
+    C_SIZE,
+    C_U,
+    C_V0,
+    C_X1_NORM,
+    C_X_END,
     OUT_CAPPED,
+    OUT_DONE,
     OUT_INDEX,
     OUT_POS,
     OUT_QA,
     OUT_QUAT,
-    OUT_SIZE,
     OUT_V,
     OUT_W,
     OUT_XA,
+    PLANNER_OUT_SIZE,
     g1_rotvec,
-    step_kernel,
+    planner_step,
 )
 from posedyn_cli.learning.settings import (
     DEFAULT_MAX_ANGULAR_SPEED,
@@ -412,7 +425,21 @@ class PoseDSPlanner:
         self._rot_b1 = np.ascontiguousarray(model.rot_b1)
         self._g1 = model.g1_coef
         self._gate = gate / self._scale
-        self._out = np.zeros(OUT_SIZE)
+        self._out = np.zeros(PLANNER_OUT_SIZE)
+        # the model's constants of the step, packed once (the model does not change)
+        consts = np.empty(C_SIZE)
+        consts[C_X_END] = self._x_end
+        consts[C_Q_END] = self._q_end
+        consts[C_U] = self._u
+        consts[C_ROT_B1] = self._rot_b1
+        consts[C_SCALE] = self._scale
+        consts[C_X1_NORM] = self._x1_norm
+        consts[C_P_RATIO] = float(model.settings.p_ratio)
+        consts[C_V0] = self._v0
+        consts[C_DEMO_DT] = float(model.dt)
+        consts[C_BETA] = float(model.settings.beta)
+        consts[C_GATE] = self._gate
+        self._consts = consts
         self.last_capped = 0
 
     @property
@@ -456,47 +483,32 @@ class PoseDSPlanner:
         """
         if not dt > 0.0:
             raise ValueError(f"dt must be positive, got {dt}")
-        pos = np.ascontiguousarray(position, dtype=np.float64)
-        quat = np.ascontiguousarray(quaternion, dtype=np.float64)
-        out = self._out
-        step_kernel(
-            pos,
-            quat,
+        out = planner_step(
+            np.ascontiguousarray(position, dtype=np.float64),
+            np.ascontiguousarray(quaternion, dtype=np.float64),
             float(dt),
+            math.exp(-self.max_rate * float(dt)) if self.max_rate else 0.0,
             self._centers,
             self._vectors,
             self._rhos,
             self._lam,
-            self._scale,
-            self._x_end,
-            self._q_end,
-            self._u,
-            self._x1_norm,
-            float(self.model.settings.p_ratio),
-            self._v0,
-            float(self.model.dt),
-            self._rot_b1,
             self._g1,
-            float(self.model.settings.beta),
-            self._gate,
+            self._consts,
             self.max_linear_speed,
             self.max_angular_speed,
-            math.exp(-self.max_rate * float(dt)) if self.max_rate else 0.0,
-            out,
+            self.done_tolerance,
+            self.done_angle,
         )
+        # a new array each step: the step's fields are views of it, not copies
+        self._out = out
         self.last_capped = int(out[OUT_CAPPED])
-        d = pos - self._x_end
-        done = False
-        if math.sqrt(float(d.dot(d))) < self.done_tolerance:
-            c = min(abs(float(quat.dot(self._q_end))) / math.sqrt(float(quat.dot(quat))), 1.0)
-            done = 2.0 * math.acos(c) < self.done_angle
         return PlannerStep(
-            out[OUT_V].copy(),
-            out[OUT_W].copy(),
-            out[OUT_POS].copy(),
-            out[OUT_QUAT].copy(),
+            out[OUT_V],
+            out[OUT_W],
+            out[OUT_POS],
+            out[OUT_QUAT],
             float(out[OUT_INDEX]),
-            done,
+            bool(out[OUT_DONE]),
         )
 
     @property

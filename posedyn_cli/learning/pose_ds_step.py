@@ -236,3 +236,86 @@ def step_kernel(
     for k in range(4):
         out[17 + k] = qa[k]
     out[OUT_CAPPED] = capped
+
+
+#: Layout of the model constants of :func:`planner_step` (``PoseDSPlanner`` packs them once).
+C_X_END = slice(0, 3)
+C_Q_END = slice(3, 7)
+C_U = slice(7, 10)
+C_ROT_B1 = slice(10, 13)
+C_SCALE = 13
+C_X1_NORM = 14
+C_P_RATIO = 15
+C_V0 = 16
+C_DEMO_DT = 17
+C_BETA = 18
+C_GATE = 19
+C_SIZE = 20
+#: The planner step's output: ``OUT_*`` of :func:`step_kernel`, then the done flag.
+OUT_DONE = OUT_SIZE
+PLANNER_OUT_SIZE = OUT_SIZE + 1
+
+
+@njit_cached
+def planner_step(
+    pos: np.ndarray,
+    quat: np.ndarray,
+    dt: float,
+    floor: float,
+    centers: np.ndarray,
+    vectors: np.ndarray,
+    rhos: np.ndarray,
+    lam: np.ndarray,
+    g1_coef: np.ndarray,
+    consts: np.ndarray,
+    v_max: float,
+    w_max: float,
+    done_tolerance: float,
+    done_angle: float,
+) -> np.ndarray:
+    """:func:`step_kernel` with the model's constants packed (``C_*``), and the done test.
+
+    One call per control period with 14 arguments instead of 23 (numba's dispatch cost
+    grows with each). Returns a new array (layout ``OUT_*``, ``OUT_DONE`` 1.0 when the
+    measured pose is within ``done_tolerance`` (m) and ``done_angle`` (rad) of the end
+    pose). The done test is ``PoseDSPlanner``'s: a norm and an angle from BLAS dot
+    products, as its numpy form computed them.
+    """
+    x_end = consts[C_X_END].copy()
+    q_end = consts[C_Q_END].copy()
+    out = np.empty(PLANNER_OUT_SIZE)
+    step_kernel(
+        pos,
+        quat,
+        dt,
+        centers,
+        vectors,
+        rhos,
+        lam,
+        consts[C_SCALE],
+        x_end,
+        q_end,
+        consts[C_U].copy(),
+        consts[C_X1_NORM],
+        consts[C_P_RATIO],
+        consts[C_V0],
+        consts[C_DEMO_DT],
+        consts[C_ROT_B1].copy(),
+        g1_coef,
+        consts[C_BETA],
+        consts[C_GATE],
+        v_max,
+        w_max,
+        floor,
+        out,
+    )
+    d = np.empty(3)
+    for k in range(3):
+        d[k] = pos[k] - x_end[k]
+    done = 0.0
+    if math.sqrt(np.dot(d, d)) < done_tolerance:
+        c = min(abs(np.dot(quat, q_end)) / math.sqrt(np.dot(quat, quat)), 1.0)
+        if 2.0 * math.acos(c) < done_angle:
+            done = 1.0
+    out[OUT_DONE] = done
+    return out

@@ -150,7 +150,11 @@ def run_plan(
             f"{n_steps:,} steps, above the limit of {MAX_STEPS:,}: raise --dt or lower "
             f"--max-time"
         )
-    if announce is not None and planner.name == "ds" and not is_cached(("step_kernel",)):
+    if (
+        announce is not None
+        and planner.name == "ds"
+        and not is_cached(("step_kernel", "planner_step"))
+    ):
         announce(f"compiling the DS step with numba (once, then cached {cache_place()}) ...")
     try:
         # the first (untimed) step compiles or loads the planner's kernels
