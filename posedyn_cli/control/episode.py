@@ -219,9 +219,10 @@ def run_episode(
                 contact.reset()
             elif sub == EXECUTE:
                 contact.reset(contact.admittance.rate)
+        finished = sup.finished
         # the last row (a terminal state) keeps the α and subtask it was reached in
-        row_subtask = sub if not sup.finished else (DONE if sub == DONE else before)
-        active = before if sup.finished else sub
+        row_subtask = sub if not finished else (DONE if sub == DONE else before)
+        active = before if finished else sub
         alpha = sup.alpha_for(active)
         fd = sup.desired_force_for(active, planner.desired_force(step.demo_index))
         if (
@@ -230,7 +231,7 @@ def run_episode(
             or norm(base_p - state.position) > rebase_distance
         ):
             base_p, base_q = np.array(state.position, float), np.array(state.quaternion, float)
-        if sup.finished:
+        if finished:
             cmd_p, cmd_q, dvz = state.position, state.quaternion, 0.0
         elif sub == INTERACT:
             if sup.release_pending:
@@ -243,8 +244,8 @@ def run_episode(
         else:
             cmd = contact.command(base_p, base_q, step, fd, fe[2], dt, executing=sub == EXECUTE)
             cmd_p, cmd_q, dvz = cmd.position, cmd.quaternion, contact.admittance.rate
-        if not sup.finished:
-            bad = _non_finite(position=cmd_p, quaternion=cmd_q, desired_force=fd, correction=dvz)
+        if not finished:
+            bad = _non_finite_command(cmd_p, cmd_q, fd, dvz)
             if bad:
                 inputs = _non_finite(
                     measured_pose=np.concatenate([state.position, state.quaternion]),
@@ -343,6 +344,22 @@ def _non_finite(**values: object) -> str:
         if not ok:
             bad.append(name)
     return ", ".join(bad)
+
+
+def _non_finite_command(
+    position: np.ndarray, quaternion: np.ndarray, desired_force: float, correction: float
+) -> str:
+    """Names of the non-finite parts of a command (empty when it is finite)."""
+    # the fast path of _non_finite, without building its keyword arguments each period
+    try:
+        total = sum(position.tolist()) + sum(quaternion.tolist()) + desired_force + correction
+    except (AttributeError, TypeError, ValueError):
+        total = math.nan
+    if math.isfinite(total):
+        return ""
+    return _non_finite(
+        position=position, quaternion=quaternion, desired_force=desired_force, correction=correction
+    )
 
 
 def _non_finite_step(step: PlannerStep) -> str:

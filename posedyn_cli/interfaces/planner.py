@@ -8,7 +8,8 @@ that difference is what the comparison shows.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Protocol
+from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -29,9 +30,9 @@ def steps_for(duration: float, dt: float) -> int:
     return int(np.ceil(duration / dt)) + 1
 
 
-class PlannerStep(NamedTuple):
-    """The output of one planner step, all in {B} (immutable; a named tuple, not a frozen
-    dataclass, because one is built every control period and a tuple is built ~5x faster).
+@dataclass(frozen=True)
+class PlannerStep:
+    """The output of one planner step, all in {B}.
 
     Attributes
     ----------
