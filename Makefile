@@ -62,8 +62,16 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test,sweep]'
 	touch $@
 
+# The numba kernels of the cell (IK, sensor wrenches, state checks), before the first stage
+# that simulates.
+WARM_CELL := $(BUILD)/.numba-warm-cell-$(CODE_HASH)
+$(WARM_CELL): | $(STAMP)
+	mkdir -p $(BUILD)
+	$(PY) -m posedyn_cli.sim.cell_jit
+	touch $@
+
 # ---------------------------------------------------------------- the chain (docs/architecture.md)
-$(BUILD)/demo1.parquet: $(PIPELINE) $(MOLD) $(CODE_STAMP) | $(STAMP)
+$(BUILD)/demo1.parquet: $(PIPELINE) $(MOLD) $(CODE_STAMP) | $(STAMP) $(WARM_CELL)
 	$(POSEDYN) demo-record --pipeline $(PIPELINE) --stage 1 --seed $(SEED) -o $@
 
 $(BUILD)/reference.parquet: $(BUILD)/demo1.parquet $(MOLD) $(PIPELINE)
@@ -80,7 +88,7 @@ $(WARM): | $(STAMP)
 	$(PY) -m posedyn_cli.learning.diffeo_jit
 	touch $@
 
-warm: $(WARM)
+warm: $(WARM) $(WARM_CELL)
 
 $(BUILD)/model-ds.npz: $(BUILD)/demo2.parquet $(CODE_STAMP) | $(WARM)
 	$(POSEDYN) fit $< --method ds -o $@
@@ -157,7 +165,8 @@ test: $(STAMP)
 	$(PY) -m pytest -q
 	# the numba kernels once more as plain Python: the JIT must not change what they compute
 	NUMBA_DISABLE_JIT=1 $(PY) -m pytest -q -p no:cacheprovider tests/test_diffeo.py \
-	  tests/test_ds_step.py tests/test_diffeo_jit.py tests/test_fast_paths.py
+	  tests/test_ds_step.py tests/test_diffeo_jit.py tests/test_fast_paths.py \
+	  tests/test_cell_jit.py
 	$(MAKE) --no-print-directory golden-check
 
 lint: $(STAMP)

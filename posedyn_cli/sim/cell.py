@@ -44,6 +44,14 @@ import numpy as np
 
 from posedyn_cli.errors import SimulationError
 from posedyn_cli.interfaces.robot import RobotState, ToolGeometry
+from posedyn_cli.sim.cell_jit import (
+    STATE_JOINT_LIMIT,
+    STATE_NON_FINITE,
+    STATE_OK,
+    STATE_WARNING,
+    contact_wrenches,
+    state_code,
+)
 from posedyn_cli.sim.config import CellConfig
 from posedyn_cli.sim.ik import DlsIk
 from posedyn_cli.sim.mold_field import MoldField
@@ -61,22 +69,6 @@ _INSTABILITY_WARNINGS = (
     mujoco.mjtWarning.mjWARN_BADQPOS,
     mujoco.mjtWarning.mjWARN_BADQVEL,
 )
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` along the last axis, ``a`` and ``b`` of the same shape; C-ordered result.
-
-    np.cross costs ~20 µs on small arrays, np.stack ~5 µs. The result must be C-ordered
-    (as np.stack's was): a sum over its first axis then adds row by row, while on other
-    layouts numpy sums pairwise and rounds differently.
-    """
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(a.shape)
-    out[..., 0] = a1 * b2 - a2 * b1
-    out[..., 1] = a2 * b0 - a0 * b2
-    out[..., 2] = a0 * b1 - a1 * b0
-    return out
 
 
 class HandModel(Protocol):
@@ -163,13 +155,13 @@ class Cell:
         self._q_lo = m.jnt_range[:6, 0] + 1e-3
         self._q_hi = m.jnt_range[:6, 1] - 1e-3
         self._pad_lo = float(m.jnt_range[6, 0])
-        self._warnings = np.array([int(w) for w in _INSTABILITY_WARNINGS])
+        self._warnings = np.array([int(w) for w in _INSTABILITY_WARNINGS], dtype=np.int64)
+        self._wr = np.zeros(15)  # noise-free readings, see _wrenches
         self._n = config.substeps
         self._hand: HandModel | None = None
         self._hand_wrench = np.zeros(6)
         self._velbuf = np.zeros(6)
         self._quatbuf = np.zeros(4)
-        self._f6 = np.zeros(6)
         self.set_noise(config.noise_force, config.noise_torque, seed)
         self._q_ref = SEED_JOINTS.copy()
         self._state: RobotState | None = None
@@ -247,6 +239,7 @@ class Cell:
     def set_noise(self, force: float, torque: float, seed: int | None = None) -> None:
         """Set the sensor noise (standard deviations, N and N·m); reseed if ``seed``."""
         self._sigma = np.array([force] * 3 + [torque] * 3, dtype=np.float64)
+        self._sigma12 = np.concatenate([self._sigma, self._sigma])  # S_in, then S_out
         self._noisy = bool(self._sigma.any())
         if seed is not None:
             self._rng = np.random.default_rng(seed)
@@ -286,16 +279,14 @@ class Cell:
         return self.data.site_xmat[self._tip].reshape(3, 3).copy()
 
     def contact_force(self) -> np.ndarray:
-        """Noise-free total force of the mold on the tool tip in {B}, N."""
-        return self._contacts()[0].sum(axis=0)
+        """Noise-free total force of the mold on the tip in {B}, N."""
+        self._wrenches()
+        return self._wr[12:15].copy()
 
     def true_wrenches(self) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free S_in and S_out readings (sensor frames, see the module docstring)."""
-        forces, points = self._contacts()
-        total = forces.sum(axis=0)
-        w_in = self._external(self._s_in, total, forces, points, with_hand=True)
-        w_out = self._external(self._s_out, total, forces, points, with_hand=False)
-        return w_in, w_out
+        self._wrenches()
+        return self._wr[0:6].copy(), self._wr[6:12].copy()
 
     # ------------------------------------------------------------------ internals
     def _solve_ik(self, position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
@@ -346,10 +337,9 @@ class Cell:
             # The arm is position-servoed, so the wrench moves it only through the
             # controllers; its direct effect on the joints is micrometres.
             self._apply_hand(self._hand)
-        contacts = self._contacts()
-        total = contacts[0].sum(axis=0)
-        self._check(total if len(contacts[0]) else None)
-        self._state = self._measure(contacts, total)
+        in_contact = self._wrenches() > 0
+        self._check(in_contact)
+        self._state = self._measure(fresh=True)
 
     def _apply_hand(self, hand: HandModel) -> None:
         d = self.data
@@ -370,111 +360,94 @@ class Cell:
         self._hand_wrench[:] = w
         d.xfrc_applied[self._handle] = w
 
-    def _contacts(self) -> tuple[np.ndarray, np.ndarray]:
-        """Forces of the mold on the tip (k, 3) and their points (k, 3), {B}."""
-        d = self.data
-        if d.ncon == 0:
-            return np.zeros((0, 3)), np.zeros((0, 3))
-        # the contact fields as arrays over all contacts (one call each, not one per contact)
-        con = d.contact
-        geom1 = con.geom1
-        tip = self._tip_geom
-        which = np.flatnonzero((geom1 == tip) | (con.geom2 == tip))
-        k = len(which)
-        local = np.empty((k, 3, 1))  # force in the contact frame: normal, tangent, tangent
-        f6 = self._f6
-        for row, i in enumerate(which):
-            mujoco.mj_contactForce(self.model, d, i, f6)
-            local[row, :, 0] = f6[:3]
-        # contact frame rows: normal (from geom1 to geom2) and tangents, in {B}; the force is
-        # the one geom1 exerts on geom2, so it is reversed where the tip is geom1
-        frames_t = con.frame[which].reshape(k, 3, 3).transpose(0, 2, 1)
-        sign = np.where(geom1[which] == tip, -1.0, 1.0)[:, None]
-        forces = sign * np.matmul(frames_t, local)[:, :, 0]
-        return forces, con.pos[which]
+    def _wrenches(self) -> int:
+        """The noise-free readings of the present contacts into ``_wr``; the contact count.
 
-    def _external(
-        self, site: int, total: np.ndarray, forces: np.ndarray, points: np.ndarray, with_hand: bool
-    ) -> np.ndarray:
-        """External wrench on the parts below ``site``, in the site frame about its origin.
-
-        ``total`` is ``forces.sum(axis=0)`` (shared by both sensors and the force check).
+        ``_wr`` holds S_in's wrench (its frame, about its origin: the contacts and, with a
+        hand attached, the hand's wrench at the handle's centre of mass), S_out's (the
+        contacts only) and the total force of the mold on the tip in {B}. A contact's force
+        is MuJoCo's constraint force in the contact frame (elliptic cones:
+        ``efc_force[efc_address:][:3]``, what ``mj_contactForce`` returns).
         """
         d = self.data
-        r = d.site_xmat[site].reshape(3, 3)
-        origin = d.site_xpos[site]
-        f = total
-        # (the moment sum of no contacts is +0, as np.zeros)
-        tau = _cross(points - origin, forces).sum(axis=0) if len(forces) else np.zeros(3)
-        if with_hand and self._hand is not None:
-            # (without a hand its wrench is zero: adding it would change nothing)
-            hf, ht = self._hand_wrench[:3], self._hand_wrench[3:]
-            f = f + hf
-            # moment of the hand's force about the origin, r × f on plain floats (the same
-            # IEEE operations as _cross, without the numpy call overhead on 3-vectors)
-            rx, ry, rz = (d.xipos[self._handle] - origin).tolist()
-            fx, fy, fz = hf.tolist()
-            tau = tau + ht + np.array([ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx])
-        out = np.empty(6)
-        out[:3] = r.T @ f
-        out[3:] = r.T @ tau
-        return out
+        con = d.contact
+        return int(
+            contact_wrenches(
+                d.efc_force,
+                con.efc_address,
+                con.geom1,
+                con.geom2,
+                con.frame,
+                con.pos,
+                self._tip_geom,
+                d.site_xpos[self._s_in],
+                d.site_xmat[self._s_in],
+                d.site_xpos[self._s_out],
+                d.site_xmat[self._s_out],
+                self._hand_wrench,
+                d.xipos[self._handle],
+                self._hand is not None,
+                self._wr,
+            )
+        )
 
-    def _measure(
-        self, contacts: tuple[np.ndarray, np.ndarray] | None = None, total: np.ndarray | None = None
-    ) -> RobotState:
+    def _measure(self, fresh: bool = False) -> RobotState:
+        """The state the controllers read; ``fresh``: ``_wr`` already holds this state's."""
         d = self.data
-        forces, points = self._contacts() if contacts is None else contacts
-        if total is None:
-            total = forces.sum(axis=0)
-        w_in = self._external(self._s_in, total, forces, points, with_hand=True)
-        w_out = self._external(self._s_out, total, forces, points, with_hand=False)
+        if not fresh:
+            self._wrenches()
+        w = self._wr[:12]
         if self._noisy:
             # one draw of 12 is the same stream as two draws of 6 (S_in, then S_out)
-            z = self._rng.normal(0.0, 1.0, 12)
-            w_in = w_in + z[:6] * self._sigma
-            w_out = w_out + z[6:] * self._sigma
+            w = w + self._rng.normal(0.0, 1.0, 12) * self._sigma12
         mujoco.mju_mat2Quat(self._quatbuf, d.site_xmat[self._tip])
         q = self._quatbuf.copy()
         return RobotState(
             t=float(d.time),
             position=d.site_xpos[self._tip].copy(),
             quaternion=q if q[0] >= 0 else -q,
-            wrench_inner=w_in,
-            wrench_outer=w_out,
+            wrench_inner=w[:6].copy(),
+            wrench_outer=w[6:].copy(),
         )
 
-    def _check(self, contact_force: np.ndarray | None) -> None:
+    def _check(self, in_contact: bool) -> None:
         """Raise :class:`SimulationError` if the state left the valid range.
 
-        ``contact_force`` is the total force of the mold on the tip ({B}, N), ``None``
-        without contact.
+        ``in_contact``: the tip touches the mold (``_wr`` holds its total force).
         """
         d = self.data
+        code = state_code(
+            d.qpos, d.qvel, d.warning.number, self._warnings, self._q_lo, self._q_hi,
+            self._pad_lo + 1e-4,
+        )  # fmt: skip
+        if code != STATE_OK:
+            self._raise_state_error(code)
+        if in_contact:
+            total = self._wr[12:15]
+            f = math.sqrt(total.dot(total))  # as np.linalg.norm computes it
+            if f > self.config.max_contact_force:
+                raise SimulationError(
+                    f"t={self.time:.3f} s: runaway contact force {f:.0f} N at the tool tip "
+                    f"(limit [cell].max_contact_force = {self.config.max_contact_force:g} N)"
+                )
+
+    def _raise_state_error(self, code: int) -> None:
+        """The :class:`SimulationError` of a :func:`state_code` other than ``STATE_OK``."""
+        d = self.data
         t = float(d.time)
-        if not (np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all()):
+        if code == STATE_NON_FINITE:
             raise SimulationError(f"t={t:.3f} s: the simulation diverged (non-finite joint state)")
-        if d.warning.number[self._warnings].any():
+        if code == STATE_WARNING:
             for w in _INSTABILITY_WARNINGS:
                 if d.warning[w].number > 0:
                     raise SimulationError(f"t={t:.3f} s: the simulation became unstable ({w.name})")
-        q = d.qpos[:6]
-        out_of_range = (q < self._q_lo) | (q > self._q_hi)
-        if out_of_range.any():
-            j = int(np.argmax(out_of_range))
+        if code >= STATE_JOINT_LIMIT:
+            j = code - STATE_JOINT_LIMIT
             raise SimulationError(
                 f"t={t:.3f} s: joint {JOINT_NAMES[j]} reached its limit "
-                f"({np.degrees(q[j]):.1f} deg)"
+                f"({np.degrees(d.qpos[j]):.1f} deg)"
             )
-        if d.qpos[6] <= self._pad_lo + 1e-4:
-            raise SimulationError(
-                f"t={t:.3f} s: the compliant tip pad bottomed out "
-                f"({-d.qpos[6] * 1e3:.1f} mm; force {-d.qpos[6] * self.config.pad_stiffness:.0f} N)"
-            )
-        if contact_force is not None:
-            f = math.sqrt(contact_force.dot(contact_force))  # as np.linalg.norm computes it
-            if f > self.config.max_contact_force:
-                raise SimulationError(
-                    f"t={t:.3f} s: runaway contact force {f:.0f} N at the tool tip "
-                    f"(limit [cell].max_contact_force = {self.config.max_contact_force:g} N)"
-                )
+        raise SimulationError(
+            f"t={t:.3f} s: the compliant tip pad bottomed out "
+            f"({-d.qpos[6] * 1e3:.1f} mm; force {-d.qpos[6] * self.config.pad_stiffness:.0f} N)"
+        )

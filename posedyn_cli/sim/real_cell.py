@@ -177,10 +177,8 @@ class RealisticCell(Cell):
             mujoco.mj_step(m, d)
         self._end_period()
 
-    def _measure(
-        self, contacts: tuple[np.ndarray, np.ndarray] | None = None, total: np.ndarray | None = None
-    ) -> RobotState:
-        st = super()._measure(contacts, total)
+    def _measure(self, fresh: bool = False) -> RobotState:
+        st = super()._measure(fresh)
         return RobotState(
             t=st.t,
             position=st.position,
