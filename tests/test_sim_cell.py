@@ -37,13 +37,12 @@ def _mujoco_sensor(cell: Cell, site: str, body: str) -> np.ndarray:
     m, d = cell.model, cell.data
     sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site)
     bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, body)
-    adr_f = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{site}_force")]
-    adr_t = m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{site}_torque")]
+    sensors = cell.mujoco_sensors()
     r = d.site_xmat[sid].reshape(3, 3)
     g = m.opt.gravity * m.body_subtreemass[bid]
     lever = d.subtree_com[bid] - d.site_xpos[sid]
-    f = -d.sensordata[adr_f : adr_f + 3] - r.T @ g
-    tau = -d.sensordata[adr_t : adr_t + 3] - r.T @ np.cross(lever, g)
+    f = -sensors[f"{site}_force"] - r.T @ g
+    tau = -sensors[f"{site}_torque"] - r.T @ np.cross(lever, g)
     return np.concatenate([f, tau])
 
 
@@ -223,3 +222,21 @@ def test_hfield_matches_the_analytic_mold(cell, repo_root):
         top = 0.17  # above the mold, below the raised tool
         dist = mujoco.mj_ray(m, d, np.array([x, y, top]), np.array([0, 0, -1.0]), None, 1, -1, gid)
         assert abs((top - dist) - mold_height(np.array(x - 0.5), np.array(y))) < 2e-4
+
+
+def test_mujoco_sensors_leave_the_simulation_untouched(cell) -> None:
+    p = np.array([0.45, 0.08, 0.32])
+    cell.set_hand(None)
+    cell.reset(p, DOWN)
+    _hold(cell, p, DOWN, 5)
+    d = cell.data
+    before = {k: getattr(d, k).copy() for k in ("qpos", "qvel", "qacc", "qacc_warmstart")}
+    flags = cell.model.opt.disableflags
+    sensors = cell.mujoco_sensors()
+    assert set(sensors) == {"s_in_force", "s_in_torque", "s_out_force", "s_out_torque"}
+    assert all(v.shape == (3,) and np.isfinite(v).all() for v in sensors.values())
+    assert np.abs(sensors["s_in_force"]).max() > 1.0  # the tool stack's weight, not zeros
+    assert cell.model.opt.disableflags == flags
+    assert flags & mujoco.mjtDisableBit.mjDSBL_SENSOR  # the cell's own steps skip them
+    for k, v in before.items():
+        assert np.array_equal(getattr(d, k), v), k

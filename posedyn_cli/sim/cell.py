@@ -21,7 +21,9 @@ MuJoCo's ``force``/``torque`` sensors: with the implicit servo damping those rea
 explicit joint accelerations, which swing by hundreds of rad/s² and made an admittance
 loop unstable. Left out, therefore: the inertial forces of the 0.7 kg tool stack (below
 0.5 N at demonstration accelerations). The MuJoCo sensors stay in the model
-(``s_in_force`` …) for inspection.
+(``s_in_force`` …) for inspection, but the cell's own steps do not compute them (they
+would double the cost of a ``mj_forward``): :meth:`Cell.mujoco_sensors` evaluates them on
+the present state.
 
 The operator's hand (:meth:`Cell.set_hand`) is a wrench on the handle body
 (``xfrc_applied`` at C0), evaluated at the end of each control period and held through the
@@ -35,6 +37,7 @@ warning — raises :class:`~posedyn_cli.errors.SimulationError`.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from typing import Protocol
@@ -143,12 +146,9 @@ class Cell:
         self._links = np.array([bid(n) for n in LINK_BODIES])
         self._tip_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "tip")
         self._mold_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "mold")
-        adr = {
-            mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i): m.sensor_adr[i]
-            for i in range(m.nsensor)
-        }
-        self._adr_in = (adr["s_in_force"], adr["s_in_torque"])
-        self._adr_out = (adr["s_out_force"], adr["s_out_torque"])
+        # MuJoCo's sensors are outputs only (nothing in the dynamics reads them), and no
+        # reading uses them: skipping them leaves every step bit-for-bit the same
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR
         self._kp = np.asarray(config.kp)
         self._kv = np.asarray(config.kv)
         self._lead = self._kv / self._kp  # s: velocity feed-forward through the set-point
@@ -249,6 +249,28 @@ class Cell:
         self.model.geom_friction[self._mold_geom, 0] = mu
         self.model.geom_friction[self._tip_geom, 0] = mu
         self._forwarded = False  # the contacts of the last mj_forward have the old friction
+
+    def mujoco_sensors(self) -> dict[str, np.ndarray]:
+        """MuJoCo's own sensor values (``s_in_force`` …) on the present state, by name.
+
+        Evaluated on a copy of the state with the sensors enabled, so the simulation's
+        data (and the solver's warm start) stay untouched.
+        """
+        m = self.model
+        scratch = copy.copy(self.data)
+        flags = m.opt.disableflags
+        m.opt.disableflags = flags & ~int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        try:
+            mujoco.mj_forward(m, scratch)
+        finally:
+            m.opt.disableflags = flags
+        out = {}
+        for i in range(m.nsensor):
+            adr, dim = int(m.sensor_adr[i]), int(m.sensor_dim[i])
+            out[mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i)] = scratch.sensordata[
+                adr : adr + dim
+            ].copy()
+        return out
 
     @property
     def hand_wrench(self) -> np.ndarray:
