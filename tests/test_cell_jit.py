@@ -239,3 +239,22 @@ def test_state_code_names_the_first_violation() -> None:
 
 def test_warm_up_runs() -> None:
     assert cell_jit.warm_up() >= 0.0
+
+
+@pytest.mark.parametrize("n", [1, 10])
+def test_servo_setpoints_are_the_numpy_ramp_bit_for_bit(n) -> None:
+    rng = np.random.default_rng(5)
+    lead = rng.uniform(0.01, 0.05, 6)
+    period, max_step = 0.002 * n, 0.002 * n * np.pi
+    for _ in range(20):
+        q_ref = rng.uniform(-3, 3, 6)
+        q_target = q_ref + rng.normal(0.0, 2 * max_step, 6)  # some increments clipped
+        q1, ctrl = np.empty(6), np.empty((n, 6))
+        cell_jit.servo_setpoints(q_ref, q_target, max_step, lead, period, q1, ctrl)
+        want = q_ref + np.minimum(np.maximum(q_target - q_ref, -max_step), max_step)
+        assert np.array_equal(q1, want)
+        dq = want - q_ref
+        ff = lead * (dq / period)
+        for k in range(n):
+            assert np.array_equal(ctrl[k], q_ref + dq * ((k + 1) / n) + ff)
+        assert np.all(np.abs(q1 - q_ref) <= max_step * (1 + 1e-12))

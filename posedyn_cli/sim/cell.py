@@ -53,6 +53,7 @@ from posedyn_cli.sim.cell_jit import (
     STATE_OK,
     STATE_WARNING,
     contact_wrenches,
+    servo_setpoints,
     state_code,
 )
 from posedyn_cli.sim.config import CellConfig
@@ -158,6 +159,8 @@ class Cell:
         self._warnings = np.array([int(w) for w in _INSTABILITY_WARNINGS], dtype=np.int64)
         self._wr = np.zeros(15)  # noise-free readings, see _wrenches
         self._n = config.substeps
+        self._ctrl = np.zeros((self._n, 6))  # the period's ramp of set-points, see _advance
+        self._max_step = self.control_period * JOINT_SPEED  # rad per period
         self._hand: HandModel | None = None
         self._hand_wrench = np.zeros(6)
         self._velbuf = np.zeros(6)
@@ -188,9 +191,12 @@ class Cell:
             If the pose is unreachable or the simulation leaves its valid range.
         """
         q_target = self._solve_ik(position, quaternion)
-        step = self.control_period * JOINT_SPEED
-        # rate limit: clip the joint increments to ±step (np.clip's dispatch is slower)
-        q1 = self._q_ref + np.minimum(np.maximum(q_target - self._q_ref, -step), step)
+        # the rate limit (joint increments clipped to the joint speed) and the ramp
+        q1 = np.empty(6)
+        servo_setpoints(
+            self._q_ref, q_target, self._max_step, self._lead, self.control_period, q1,
+            self._ctrl,
+        )  # fmt: skip
         self._advance(q1)
 
     @property
@@ -325,14 +331,10 @@ class Cell:
         return res.q
 
     def _advance(self, q1: np.ndarray) -> None:
+        """The physics steps of one period towards ``q1`` along the ramp in ``_ctrl``."""
         m, d = self.model, self.data
-        q0 = self._q_ref
-        dq = q1 - q0
-        qd_ref = dq / self.control_period
-        n = self._n
-        ff = self._lead * qd_ref
-        for k in range(n):
-            d.ctrl[:] = q0 + dq * ((k + 1) / n) + ff
+        for k in range(self._n):
+            d.ctrl[:] = self._ctrl[k]
             if k == 0 and self._forwarded and self._split_step:
                 # The state has not moved since the mj_forward that produced the last
                 # readings, so its position and velocity stages (kinematics, collisions,
@@ -345,7 +347,7 @@ class Cell:
                 mujoco.mj_step2(m, d)
             else:
                 mujoco.mj_step(m, d)
-        self._q_ref = q1.copy()
+        self._q_ref = q1
         self._end_period()
 
     def _end_period(self) -> None:

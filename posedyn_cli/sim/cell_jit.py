@@ -349,6 +349,34 @@ def dls_solve(
     return ep, er
 
 
+# ---------------------------------------------------------------- servo set-points
+@_jit
+def servo_setpoints(
+    q_ref: np.ndarray,
+    q_target: np.ndarray,
+    max_step: float,
+    lead: np.ndarray,
+    period: float,
+    q1: np.ndarray,
+    ctrl: np.ndarray,
+) -> None:
+    """One control period's joint set-points: the rate-limited target and the ramp to it.
+
+    Writes ``q1 = q_ref + clip(q_target − q_ref, ±max_step)`` (rad) and, for each of the
+    ``n = len(ctrl)`` physics steps ``k``, ``ctrl[k] = q_ref + Δq (k + 1)/n + lead Δq/period``:
+    the linear ramp with the velocity feed-forward through the set-point (``lead = kv/kp``,
+    s). The same IEEE operations in the same order as the element-wise numpy expressions.
+    """
+    n = ctrl.shape[0]
+    for j in range(q_ref.shape[0]):
+        inc = min(max(q_target[j] - q_ref[j], -max_step), max_step)
+        q1[j] = q_ref[j] + inc
+        dq = q1[j] - q_ref[j]
+        ff = lead[j] * (dq / period)
+        for k in range(n):
+            ctrl[k, j] = q_ref[j] + dq * ((k + 1) / n) + ff
+
+
 # ---------------------------------------------------------------- sensor wrenches
 @_jit
 def contact_wrenches(
@@ -510,6 +538,9 @@ def warm_up() -> float:
         unit[None, :].copy(), np.zeros(1, dtype=np.int64), np.array([[0.0, 0.0, 1.0]]),
         np.zeros((1, 3)), np.zeros(1), np.array([0.1, 0.0, 0.0]), unit.copy(), np.empty(1),
     )  # fmt: skip
+    servo_setpoints(
+        np.zeros(6), np.zeros(6), 0.1, np.ones(6), 0.002, np.empty(6), np.empty((1, 6))
+    )
     # with two or more contacts the fields are strided views, with fewer contiguous (the
     # two contacts of the first call are not the tip's: geom -1)
     for ints, frame, point in (
