@@ -538,9 +538,7 @@ def warm_up() -> float:
         unit[None, :].copy(), np.zeros(1, dtype=np.int64), np.array([[0.0, 0.0, 1.0]]),
         np.zeros((1, 3)), np.zeros(1), np.array([0.1, 0.0, 0.0]), unit.copy(), np.empty(1),
     )  # fmt: skip
-    servo_setpoints(
-        np.zeros(6), np.zeros(6), 0.1, np.ones(6), 0.002, np.empty(6), np.empty((1, 6))
-    )
+    servo_setpoints(np.zeros(6), np.zeros(6), 0.1, np.ones(6), 0.002, np.empty(6), np.empty((1, 6)))
     # with two or more contacts the fields are strided views, with fewer contiguous (the
     # two contacts of the first call are not the tip's: geom -1)
     for ints, frame, point in (
