@@ -61,6 +61,10 @@ class HandTarget:
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
+#: The hand off the handle (shared: a script returns it between grabs, every period).
+RELEASED = HandTarget(False)
+
+
 class HandScript(Protocol):
     """A time script for the hand."""
 
@@ -109,7 +113,7 @@ class Grip:
                 c.stiffness * (tg.position - position) + c.damping * (tg.velocity - linear_velocity)
             )
         f -= (1.0 - mask) * c.axial_damping * linear_velocity
-        n = float(np.linalg.norm(f))
+        n = math.sqrt(f.dot(f))  # as np.linalg.norm computes it
         if n > c.max_force:
             f *= c.max_force / n
         out[:3] = f
@@ -334,7 +338,7 @@ class RelativeScript:
     def target(self, t: float, position: np.ndarray, quaternion: np.ndarray) -> HandTarget:
         """The hand target at time ``t`` (disengaged outside the grab)."""
         if t < self.t_grab or t > self.t_release:
-            return HandTarget(False)
+            return RELEASED
         if self._anchor is None:
             self._anchor = (np.array(position, float), np.array(quaternion, float))
         u = t - self.t_grab

@@ -22,7 +22,7 @@ import numpy as np
 from posedyn_cli.geometry.quaternion import rotation_matrix
 from posedyn_cli.interfaces.events import Event as RunEvent
 from posedyn_cli.sim.config import OperatorConfig
-from posedyn_cli.sim.operator import Grip, HandTarget
+from posedyn_cli.sim.operator import RELEASED, Grip, HandTarget
 from posedyn_cli.stages.reproduce_config import InteractionSpec
 
 
@@ -99,7 +99,7 @@ class InteractionScript:
         while self._k < len(self.grabs) and t > self.grabs[self._k].t_release:
             self._k += 1
         if self._k >= len(self.grabs) or t < self.grabs[self._k].t_grab:
-            return HandTarget(False)
+            return RELEASED
         g = self.grabs[self._k]
         if g.anchor is None or g.anchor_quat is None or g.direction is None:
             g.anchor = np.array(position, float)
