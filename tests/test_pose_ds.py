@@ -170,6 +170,40 @@ def test_model_file_round_trip(models, tmp_path) -> None:
     np.testing.assert_array_equal(again.force.values, model.force.values)
 
 
+def test_model_codec_round_trip_and_refusals(models) -> None:
+    from dataclasses import replace
+
+    from posedyn_cli.errors import DataError
+    from posedyn_cli.io.model_codecs import ds_from_file, ds_to_file
+
+    model, _ = models["corner"]
+    content = ds_to_file(model.fields(), {"command": "test"})
+    assert content.kind == "model-ds" and content.version == 1
+    assert content.meta["command"] == "test" and content.meta["method"] == "ds"
+    assert content.meta["force_lam"] == model.force.lam
+    back = ds_from_file(content)
+    for key, value in model.fields().items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(np.asarray(back[key]), value, err_msg=key)
+    assert back["settings"] == model.fields()["settings"] and back["stats"] == model.stats
+    # without a force: no force arrays, and none read back
+    plain = {**model.fields(), "force_values": None, "force_raw": None, "force_lam": None}
+    content = ds_to_file(plain, {})
+    assert "force_smoothed" not in content.arrays and content.meta["force_lam"] is None
+    assert ds_from_file(content)["force_values"] is None
+    with pytest.raises(DataError, match="expected 'model-ds' version 1"):
+        ds_from_file(replace(content, version=2))
+    with pytest.raises(DataError, match="lacks array\\(s\\) g1_coef"):
+        ds_from_file(
+            replace(content, arrays={k: v for k, v in content.arrays.items() if k != "g1_coef"})
+        )
+    with pytest.raises(DataError, match="not tables"):
+        ds_from_file(replace(content, meta={**content.meta, "settings": [1, 2]}))
+    forced = ds_to_file(model.fields(), {})
+    with pytest.raises(DataError, match="bad force_lam"):
+        ds_from_file(replace(forced, meta={**forced.meta, "force_lam": "smooth"}))
+
+
 def test_settings_and_degenerate_demo_are_rejected() -> None:
     with pytest.raises(ValueError):
         PoseDSSettings(beta=0.5)

@@ -77,6 +77,21 @@ MODEL_LAYOUTS: dict[str, Mapping[str, ArraySpec]] = {
     DMP_KIND: MODEL_DMP_ARRAYS,
 }
 
+#: The pose DS's array fields (besides the map's ``h1_*`` and the force), named as in the
+#: file and as the fitted model's attributes.
+_DS_ARRAY_FIELDS = (
+    "x_end",
+    "q_end",
+    "x_a1",
+    "rot_b1",
+    "g1_coef",
+    "demo_t",
+    "demo_positions",
+    "demo_quaternions",
+)
+#: The prefix of the diffeomorphism's arrays in a ``model-ds`` file.
+DS_MAP_PREFIX = "h1_"
+
 #: The DMP's array fields, named as in the file and as the fitted model's attributes.
 _DMP_ARRAY_FIELDS = ("weights", "start_y", "goal_y", "demo_t", "demo_positions", "demo_quaternions")
 #: The DMP's settings (header ``dmp``), with their types.
@@ -189,6 +204,90 @@ def dmp_from_file(model: ModelFile) -> dict[str, Any]:
         except (TypeError, ValueError) as exc:
             raise DataError(f"DMP model file has bad settings ({exc})") from None
         fields.update(force_values=values, force_raw=raw, force_lam=lam)
+    return fields
+
+
+def ds_to_file(fields: Mapping[str, Any], meta: Mapping[str, Any]) -> ModelFile:
+    """The ``model-ds``/1 content of a fitted pose DS.
+
+    Parameters
+    ----------
+    fields : mapping
+        The DS's fields: the map's arrays under ``h1_*`` (``h1_centers``, ``h1_vectors``,
+        ``h1_rhos``, ``h1_scale``), the arrays ``x_end``, ``q_end``, ``x_a1``, ``rot_b1``,
+        ``g1_coef``, ``demo_t``, ``demo_positions``, ``demo_quaternions``; ``dt``,
+        ``n_samples``, ``duration`` (s), ``settings`` (a plain dict), ``stats`` (SI), and
+        ``force_values``/``force_raw``/``force_lam`` (all ``None`` without a force).
+    meta : mapping
+        Caller's metadata (provenance, command); the keys ``method``, ``dt``,
+        ``n_samples``, ``duration``, ``settings``, ``stats`` and ``force_lam`` are set here.
+    """
+    arrays: dict[str, np.ndarray] = {
+        k: fields[k] for k in MODEL_DS_ARRAYS if k.startswith(DS_MAP_PREFIX)
+    }
+    arrays.update({k: fields[k] for k in _DS_ARRAY_FIELDS})
+    if fields["force_values"] is not None:
+        arrays["force_smoothed"] = fields["force_values"]
+        arrays["force_raw"] = fields["force_raw"]
+    header = {
+        **dict(meta),
+        "method": "ds",
+        "dt": fields["dt"],
+        "n_samples": fields["n_samples"],
+        "duration": fields["duration"],
+        "settings": fields["settings"],
+        "stats": fields["stats"],
+        "force_lam": None if fields["force_values"] is None else fields["force_lam"],
+    }
+    return ModelFile(kind=DS_KIND, version=DS_VERSION, arrays=arrays, meta=header)
+
+
+def ds_from_file(model: ModelFile) -> dict[str, Any]:
+    """The fields of a ``model-ds``/1 file, as :func:`ds_to_file` takes them.
+
+    Arrays come back as float64 (``g1_coef`` C-ordered), ``settings`` and ``stats`` as
+    dicts, ``dt`` as stored (checked by the model); ``force_values``/``force_raw``/
+    ``force_lam`` are ``None`` without a force (``force_lam`` NaN when a force was stored
+    without it, ``force_raw`` the smoothed values when only those were stored).
+
+    Raises
+    ------
+    DataError
+        If the model is of another kind or version, lacks arrays, or holds settings or
+        statistics that are not tables.
+    """
+    readable = MODEL_VERSIONS[DS_KIND]
+    if model.kind != DS_KIND or model.version not in readable:
+        raise DataError(
+            f"model is {model.kind!r} version {model.version}, expected {DS_KIND!r} version "
+            + " or ".join(str(v) for v in readable)
+        )
+    arrays = model.arrays
+    missing = [k for k, spec in MODEL_DS_ARRAYS.items() if spec.required and k not in arrays]
+    if missing:
+        raise DataError(f"model-ds file lacks array(s) {', '.join(missing)}")
+    meta = model.meta
+    settings, stats = meta.get("settings", {}), meta.get("stats", {})
+    if not isinstance(settings, dict) or not isinstance(stats, dict):
+        raise DataError("model-ds file has settings or statistics that are not tables")
+    fields: dict[str, Any] = {k: arrays[k] for k in MODEL_DS_ARRAYS if k.startswith(DS_MAP_PREFIX)}
+    for k in _DS_ARRAY_FIELDS:
+        fields[k] = np.asarray(arrays[k], dtype=np.float64)
+    fields["g1_coef"] = np.ascontiguousarray(fields["g1_coef"])
+    fields.update(dt=meta.get("dt"), settings=dict(settings), stats=dict(stats))
+    fields["force_values"] = fields["force_raw"] = fields["force_lam"] = None
+    if "force_smoothed" in arrays:
+        values = np.asarray(arrays["force_smoothed"], dtype=np.float64)
+        lam = meta.get("force_lam")
+        try:
+            lam_value = math.nan if lam is None else float(lam)
+        except (TypeError, ValueError) as exc:
+            raise DataError(f"model-ds file has a bad force_lam ({exc})") from None
+        fields.update(
+            force_values=values,
+            force_raw=np.asarray(arrays.get("force_raw", values), dtype=np.float64),
+            force_lam=lam_value,
+        )
     return fields
 
 

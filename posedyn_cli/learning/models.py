@@ -44,17 +44,25 @@ def load_model_file(path: str | Path) -> ModelFile:
 _load = load_model_file
 
 
+def _ds_from_file(model: ModelFile, path: str | Path | None) -> pose_ds.PoseDSModel:
+    """The pose DS of a loaded ``model-ds`` file; every problem a :class:`DataError`."""
+    try:
+        return pose_ds.PoseDSModel.from_model_file(model)
+    except DataError as exc:
+        if path is None or exc.path is not None:
+            raise
+        raise DataError(str(exc), path) from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise DataError(f"model-ds file is malformed ({exc})", path) from None
+
+
 def planner_from_model_file(
     model: ModelFile, path: str | Path | None = None, **options: Any
 ) -> Planner:
     """Build the planner of an already loaded model file (see :func:`load_planner`)."""
     try:
         if model.kind == pose_ds.MODEL_KIND:
-            try:
-                ds = pose_ds.PoseDSModel.from_model_file(model)
-            except (KeyError, TypeError, ValueError) as exc:
-                raise DataError(f"model-ds file is malformed ({exc})", path) from None
-            return ds.planner(**options)
+            return _ds_from_file(model, path).planner(**options)
         from posedyn_cli.learning.dmp_planner import load_dmp_planner
 
         try:
@@ -152,10 +160,7 @@ def load_model(path: str | Path) -> PoseDSModel | DmpFit:
     """
     model = _load(path)
     if model.kind == pose_ds.MODEL_KIND:
-        try:
-            return pose_ds.PoseDSModel.from_model_file(model)
-        except (KeyError, TypeError, ValueError) as exc:
-            raise DataError(f"model-ds file is malformed ({exc})", path) from None
+        return _ds_from_file(model, path)
     from posedyn_cli.learning.dmp_model import load_dmp
 
     return load_dmp(model)

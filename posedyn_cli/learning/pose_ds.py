@@ -49,8 +49,15 @@ from posedyn_cli.geometry.quaternion import (
     rotvec_from_quat,
 )
 from posedyn_cli.interfaces.planner import PlannerStep
-from posedyn_cli.io.model_codecs import DS_KIND, DS_VERSION, MODEL_DS_ARRAYS
-from posedyn_cli.io.model_file import ModelFile, save_model
+from posedyn_cli.io.model_codecs import (
+    DS_KIND,
+    DS_MAP_PREFIX,
+    DS_VERSION,
+    ds_from_file,
+    ds_to_file,
+    write_model_file,
+)
+from posedyn_cli.io.model_file import ModelFile
 from posedyn_cli.learning.diffeo import Diffeomorphism, fit_diffeomorphism
 from posedyn_cli.learning.force_profile import ForceProfile
 from posedyn_cli.learning.model_checks import check_demo_times, check_dt, check_unit_quaternions
@@ -158,10 +165,10 @@ class PoseDSModel:
         x_a = np.asarray(x_a, dtype=np.float64)
         return np.clip(x_a @ self.x_a1 / float(self.x_a1 @ self.x_a1), 0.0, 1.0)
 
-    def save(self, path: str | Path, meta: dict[str, Any] | None = None) -> Path:
-        """Write the model file (kind ``model-ds``, version 1)."""
-        arrays: dict[str, np.ndarray] = {
-            **self.h1.to_arrays("h1_"),
+    def fields(self) -> dict[str, Any]:
+        """The model as plain fields (see :func:`posedyn_cli.io.model_codecs.ds_to_file`)."""
+        return {
+            **self.h1.to_arrays(DS_MAP_PREFIX),
             "x_end": self.x_end,
             "q_end": self.q_end,
             "x_a1": self.x_a1,
@@ -170,65 +177,61 @@ class PoseDSModel:
             "demo_t": self.demo_t,
             "demo_positions": self.demo_positions,
             "demo_quaternions": self.demo_quaternions,
-        }
-        if self.force is not None:
-            arrays["force_smoothed"] = self.force.values
-            arrays["force_raw"] = self.force.raw
-        settings = asdict(self.settings)
-        header = {
-            **(meta or {}),
-            "method": "ds",
             "dt": self.dt,
             "n_samples": self.n_samples,
             "duration": self.duration,
-            "settings": settings,
+            "settings": asdict(self.settings),
             "stats": self.stats,
+            "force_values": None if self.force is None else self.force.values,
+            "force_raw": None if self.force is None else self.force.raw,
             "force_lam": None if self.force is None else self.force.lam,
         }
-        return save_model(path, MODEL_KIND, MODEL_VERSION, arrays, header)
+
+    def save(self, path: str | Path, meta: dict[str, Any] | None = None) -> Path:
+        """Write the model file (kind ``model-ds``, version 1)."""
+        return write_model_file(path, ds_to_file(self.fields(), meta or {}))
 
     @classmethod
     def from_model_file(cls, model: ModelFile) -> PoseDSModel:
-        """Rebuild from a loaded ``model-ds``/1 file (raises ValueError if inconsistent)."""
-        a = model.arrays
-        m = model.meta
-        needed = [k for k, spec in MODEL_DS_ARRAYS.items() if spec.required]
-        missing = [k for k in needed if k not in a]
-        if missing:
-            raise ValueError(f"model-ds file lacks array(s) {', '.join(missing)}")
-        s = dict(m.get("settings", {}))
+        """Rebuild from a loaded ``model-ds``/1 file.
+
+        Raises
+        ------
+        DataError
+            If the file's structure is not a ``model-ds``/1 one (see
+            :func:`posedyn_cli.io.model_codecs.ds_from_file`).
+        ValueError
+            If its content is inconsistent (array shapes, sample times, quaternions).
+        """
+        f = ds_from_file(model)
+        s = dict(f["settings"])
         matching = FitSettings(**s.pop("matching", {}))
         settings = PoseDSSettings(matching=matching, **s)
         force = None
-        if "force_smoothed" in a:
-            lam = m.get("force_lam")
-            force = ForceProfile(
-                values=np.asarray(a["force_smoothed"], dtype=np.float64),
-                raw=np.asarray(a.get("force_raw", a["force_smoothed"]), dtype=np.float64),
-                lam=float("nan") if lam is None else float(lam),
-            )
-        g1_coef = np.ascontiguousarray(a["g1_coef"], dtype=np.float64)
-        n = int(a["demo_t"].shape[0])
+        if f["force_values"] is not None:
+            force = ForceProfile(values=f["force_values"], raw=f["force_raw"], lam=f["force_lam"])
+        g1_coef = f["g1_coef"]
+        n = int(f["demo_t"].shape[0])
         if g1_coef.shape != (4, n - 1, 3):
             raise ValueError(f"g1_coef has shape {g1_coef.shape}, expected (4, {n - 1}, 3)")
-        dt = check_dt(m.get("dt"), "header dt")
-        check_demo_times(a["demo_t"])
-        check_unit_quaternions(a["q_end"], "q_end")
-        check_unit_quaternions(a["demo_quaternions"], "demo_quaternions")
+        dt = check_dt(f["dt"], "header dt")
+        check_demo_times(f["demo_t"])
+        check_unit_quaternions(f["q_end"], "q_end")
+        check_unit_quaternions(f["demo_quaternions"], "demo_quaternions")
         return cls(
-            h1=Diffeomorphism.from_arrays(a, "h1_"),
-            x_end=np.asarray(a["x_end"], dtype=np.float64),
-            q_end=np.asarray(a["q_end"], dtype=np.float64),
-            x_a1=np.asarray(a["x_a1"], dtype=np.float64),
-            rot_b1=np.asarray(a["rot_b1"], dtype=np.float64),
+            h1=Diffeomorphism.from_arrays(f, DS_MAP_PREFIX),
+            x_end=f["x_end"],
+            q_end=f["q_end"],
+            x_a1=f["x_a1"],
+            rot_b1=f["rot_b1"],
             g1_coef=g1_coef,
-            demo_t=np.asarray(a["demo_t"], dtype=np.float64),
-            demo_positions=np.asarray(a["demo_positions"], dtype=np.float64),
-            demo_quaternions=np.asarray(a["demo_quaternions"], dtype=np.float64),
+            demo_t=f["demo_t"],
+            demo_positions=f["demo_positions"],
+            demo_quaternions=f["demo_quaternions"],
             dt=dt,
             force=force,
             settings=settings,
-            stats=dict(m.get("stats", {})),
+            stats=f["stats"],
         )
 
     def planner(self, **options: Any) -> PoseDSPlanner:
