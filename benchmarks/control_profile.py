@@ -28,27 +28,45 @@ ROOT = Path(__file__).resolve().parents[1]
 DEMO2 = ROOT / "datasets" / "demos" / "layup-demo2.parquet"
 PIPELINE = ROOT / "pipelines" / "layup.toml"
 
-#: Part of the loop -> (file suffix, function) whose cumulative time it is.
+#: Part of the loop -> (file suffix, functions) whose time, called from the loop, it is.
 PARTS = {
-    "cell: IK + physics + contacts + readings": ("sim/cell.py", "command"),
-    "planner step": ("pose_ds.py", "step"),
-    "motion controllers (contact)": ("control/motion.py", "command"),
-    "supervisor rules": ("control/supervisor.py", "update"),
-    "sensing: operator wrench": ("control/sensing.py", "operator_wrench"),
-    "sensing: contact wrench": ("control/sensing.py", "contact_wrench"),
-    "non-finite checks": ("control/episode.py", "_non_finite"),
-    "desired force lookup": ("learning/pose_ds.py", "desired_force"),
-    "logging: episode row": ("control/episode.py", "append"),
-    "logging: arm poses (hook)": ("stages/reproduce_run.py", "hook"),
+    "cell: IK + physics + contacts + readings": ("sim/cell.py", ("command", "read")),
+    "planner step": ("pose_ds.py", ("step",)),
+    "motion controllers (contact, interaction)": ("control/motion.py", ("command",)),
+    "supervisor rules": ("control/supervisor.py", ("update",)),
+    "sensing: the tip wrenches": (
+        "control/sensing.py",
+        ("tip_wrenches", "operator_wrench", "contact_wrench", "inner_wrench"),
+    ),
+    "non-finite checks": (
+        "control/episode.py",
+        ("_non_finite", "_non_finite_step", "_non_finite_command"),
+    ),
+    "desired force lookup": ("learning/pose_ds.py", ("desired_force",)),
+    "logging: episode row": ("control/episode.py", ("append",)),
+    "logging: arm poses (hook)": ("stages/reproduce_run.py", ("hook",)),
 }
 
 
-def _cumulative(stats: pstats.Stats, suffix: str, name: str) -> float:
+def _cumulative(stats: pstats.Stats, suffix: str, names: tuple[str, ...]) -> float:
+    """Cumulative time of the named functions in files ending with ``suffix``, counting
+    only their calls made by ``run_episode`` itself (so that a helper called through
+    another part is not counted twice)."""
     total = 0.0
-    for (path, _, func), (_, _, _, ct, _) in stats.stats.items():  # type: ignore[attr-defined]
-        if func == name and path.replace("\\", "/").endswith(suffix):
-            total += ct
+    for (path, _, func), (_, _, _, _, callers) in stats.stats.items():  # type: ignore[attr-defined]
+        if func not in names or not path.replace("\\", "/").endswith(suffix):
+            continue
+        for (caller_path, _, caller), (_, _, _, ct) in callers.items():
+            if caller == "run_episode" and caller_path.endswith("episode.py"):
+                total += ct
     return total
+
+
+def _loop_time(stats: pstats.Stats) -> float:
+    for (path, _, func), (_, _, _, ct, _) in stats.stats.items():  # type: ignore[attr-defined]
+        if func == "run_episode" and path.replace("\\", "/").endswith("control/episode.py"):
+            return float(ct)
+    raise RuntimeError("run_episode was not profiled")
 
 
 def main() -> None:
@@ -78,7 +96,7 @@ def main() -> None:
         simulate(request)
         profiler.disable()
     stats = pstats.Stats(profiler)
-    loop = _cumulative(stats, "control/episode.py", "run_episode")
+    loop = _loop_time(stats)
     print(
         f"DS, nominal, control period {args.control_period} s: "
         f"{statistics.median(rtfs):.1f}x real time (median of {len(rtfs)} runs)\n"
@@ -86,8 +104,8 @@ def main() -> None:
     print("| part of the control loop | share |")
     print("|---|---:|")
     named = 0.0
-    for label, (suffix, func) in PARTS.items():
-        t = _cumulative(stats, suffix, func)
+    for label, (suffix, names) in PARTS.items():
+        t = _cumulative(stats, suffix, names)
         named += t
         print(f"| {label} | {100 * t / loop:.0f} % |")
     print(f"| rest of the loop body (copies, branches) | {100 * (loop - named) / loop:.0f} % |")
