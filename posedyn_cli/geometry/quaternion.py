@@ -206,3 +206,71 @@ def rotvec_between(q1: np.ndarray, q0: np.ndarray) -> NDArray[np.float64]:
     s = math.sqrt(x * x + y * y + z * z)
     fac = 2.0 * math.atan2(s, w) / s if s > 1e-12 else 2.0 / max(w, 1e-12)
     return np.array([x * fac, y * fac, z * fac])
+
+
+# --------------------------------------------------------------------------------------
+# One quaternion in plain floats, for per-period code: the same operations in the same
+# order as the vectorized functions above (so the same results to the last bit), without
+# their ~10-50 µs of numpy calls on a single 4-vector. Quaternions are 4-tuples of floats.
+
+Quat = tuple[float, float, float, float]
+
+
+def _norm_sq3(x: float, y: float, z: float) -> float:
+    """``x² + y² + z²`` summed as ``np.linalg.norm(..., axis=-1)`` sums it (in order)."""
+    return x * x + y * y + z * z
+
+
+def quat_mul_one(a: Quat, b: Quat) -> Quat:
+    """:func:`quat_mul` of two single quaternions."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+def quat_normalize_one(q: Quat) -> Quat:
+    """:func:`quat_normalize` of a single quaternion."""
+    w, x, y, z = q
+    n = math.sqrt(w * w + x * x + y * y + z * z)
+    return (w / n, x / n, y / n, z / n)
+
+
+def quat_exp_one(x: float, y: float, z: float) -> Quat:
+    """:func:`quat_exp` of a single pure quaternion (finite norm; see :func:`quat_exp`)."""
+    a = math.sqrt(_norm_sq3(x, y, z))
+    if not math.isfinite(a):
+        w, qx, qy, qz = quat_exp(np.array([x, y, z])).tolist()
+        return (w, qx, qy, qz)
+    fac = math.sin(a) / max(a, _EPS) if a > _EPS else 1.0 - a * a / 6.0
+    return (math.cos(a), x * fac, y * fac, z * fac)
+
+
+def quat_log_one(q: Quat) -> tuple[float, float, float]:
+    """:func:`quat_log` of a single unit quaternion."""
+    w, x, y, z = q
+    if w < 0.0:
+        w, x, y, z = -w, -x, -y, -z
+    w = min(max(w, -1.0), 1.0)
+    s = math.sqrt(_norm_sq3(x, y, z))
+    # numpy's arctan2 (not math.atan2: the two differ in the last bit for some inputs)
+    half = float(np.arctan2(s, w))
+    fac = half / max(s, _EPS) if s > _EPS else 1.0 / max(w, _EPS)
+    return (x * fac, y * fac, z * fac)
+
+
+def quat_slerp_one(q0: Quat, q1: Quat, t: float) -> Quat:
+    """:func:`quat_slerp` of two single quaternions at one ``t``."""
+    w0, x0, y0, z0 = q0
+    rel = quat_mul_one((w0, -x0, -y0, -z0), q1)
+    lx, ly, lz = quat_log_one(rel)
+    return quat_mul_one(q0, quat_exp_one(lx * t, ly * t, lz * t))
+
+
+def quat_from_rotvec_one(x: float, y: float, z: float) -> Quat:
+    """:func:`quat_from_rotvec` of a single rotation vector."""
+    return quat_exp_one(0.5 * x, 0.5 * y, 0.5 * z)

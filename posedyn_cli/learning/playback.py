@@ -38,14 +38,17 @@ import numpy as np
 
 from posedyn_cli.errors import DataError
 from posedyn_cli.geometry.quaternion import (
+    Quat,
     make_continuous,
-    quat_from_rotvec,
-    quat_mul,
+    quat_from_rotvec_one,
+    quat_mul_one,
     quat_normalize,
-    quat_slerp,
-    rotation_matrix,
+    quat_normalize_one,
+    quat_slerp_one,
     rotvec_between,
+    tool_axis,
 )
+from posedyn_cli.geometry.vector import norm
 from posedyn_cli.interfaces.planner import PlannerStep
 from posedyn_cli.io.trajectory import Trajectory
 from posedyn_cli.learning.force_profile import ForceProfile, demo_force_profile
@@ -92,8 +95,15 @@ def interpolate_pose(
     i = min(max(i, 0), n - 2)
     s = (t - t_samples[i]) / (t_samples[i + 1] - t_samples[i])
     p = positions[i] + s * (positions[i + 1] - positions[i])
-    q = quat_slerp(quaternions[i], quaternions[i + 1], s)
-    return p, quat_normalize(q), float(i + s)
+    # quat_normalize(quat_slerp(...)) for one pair, in plain floats (the same rounding)
+    q = quat_slerp_one(_quat(quaternions[i]), _quat(quaternions[i + 1]), float(s))
+    return p, np.array(quat_normalize_one(q)), float(i + s)
+
+
+def _quat(q: np.ndarray) -> Quat:
+    """One quaternion as a 4-tuple of floats."""
+    w, x, y, z = np.asarray(q, dtype=np.float64).tolist()
+    return (w, x, y, z)
 
 
 class OfflinePlanner:
@@ -234,22 +244,24 @@ class OfflinePlanner:
         w = rotvec_between(q1, q0) / dt
         p_meas = np.asarray(position, dtype=np.float64)
         if self.mode == "reference":
-            q_meas = quat_normalize(np.asarray(quaternion, dtype=np.float64))
-            z = rotation_matrix(q_meas)[:, 2]
+            q_meas = quat_normalize_one(_quat(quaternion))
+            qm = np.array(q_meas)
+            z = np.array(tool_axis(qm))
             e = p0 - p_meas
-            e -= float(e @ z) * z
+            e -= float(e.dot(z)) * z
             v = v + self.feedback_gain * e
-            w = w + self.feedback_gain * rotvec_between(q0, q_meas)
-        nv, nw = float(np.linalg.norm(v)), float(np.linalg.norm(w))
+            w = w + self.feedback_gain * rotvec_between(q0, qm)
+        nv, nw = norm(v), norm(w)
         if nv > self.max_linear_speed:
             v = v * (self.max_linear_speed / nv)
         if nw > self.max_angular_speed:
             w = w * (self.max_angular_speed / nw)
         if self.mode == "reference":
             p1 = p_meas + v * dt
-            q1 = quat_mul(quat_from_rotvec(w * dt), q_meas)
+            wx, wy, wz = (w * dt).tolist()
+            q1 = np.array(quat_mul_one(quat_from_rotvec_one(wx, wy, wz), q_meas))
         offset = p_meas - self.positions[-1]
-        distance = float(np.linalg.norm(offset))
+        distance = norm(offset)
         done = self._time >= self.duration and distance < self.goal_tolerance
         return PlannerStep(
             linear_velocity=v,
