@@ -85,7 +85,7 @@ class EpisodeLog:
     (:class:`~posedyn_cli.interfaces.subtask.Subtask`).
     """
 
-    periods: list[dict[str, object]] = field(default_factory=list)
+    rows: dict[str, list] = field(default_factory=lambda: {k: [] for k in LOG_FIELDS})
     events: list[Event] = field(default_factory=list)
     wall_time: float = 0.0
     aborted: bool = False
@@ -93,28 +93,21 @@ class EpisodeLog:
     final_subtask: Subtask = REACH
 
     def append(self, **values: object) -> None:
-        """Add one period (every name of :data:`LOG_FIELDS`, nothing else)."""
-        if len(values) != len(LOG_FIELDS):
-            missing = sorted(set(LOG_FIELDS) - set(values))
-            extra = sorted(set(values) - set(LOG_FIELDS))
-            raise KeyError(f"episode log row: missing {missing}, unknown {extra}")
-        # the row is kept as given (one dict a period); arrays() turns it into columns
-        self.periods.append(values)
-
-    @property
-    def rows(self) -> dict[str, list]:
-        """The log as one list per name of :data:`LOG_FIELDS`."""
-        return {k: [row[k] for row in self.periods] for k in LOG_FIELDS}
+        """Add one period (every name of :data:`LOG_FIELDS`)."""
+        # one list per field, no container per period: a run's log adds no objects for
+        # Python's garbage collector to track (a dict a period made a full collection of
+        # the heap, ~70 ms, fall into some runs)
+        for k, column in self.rows.items():
+            column.append(values[k])
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The log as numpy arrays (``subtask`` as int64 :class:`Subtask` codes)."""
-        rows = self.rows
-        out = {k: np.asarray(v) for k, v in rows.items() if k != "subtask"}
-        out["subtask"] = np.array([int(s) for s in rows["subtask"]], dtype=np.int64)
+        out = {k: np.asarray(v) for k, v in self.rows.items() if k != "subtask"}
+        out["subtask"] = np.array([int(s) for s in self.rows["subtask"]], dtype=np.int64)
         return out
 
     def __len__(self) -> int:
-        return len(self.periods)
+        return len(self.rows["t"])
 
 
 @dataclass
