@@ -39,11 +39,7 @@ def _mujoco_site(model: mujoco.MjModel, site: int, q: np.ndarray):
 
 def _kernel_site(chain: SerialChain, q: np.ndarray):
     jac, pos, quat = np.empty((6, len(q))), np.empty(3), np.empty(4)
-    c = chain
-    site_kinematics(
-        q, c.body_pos, c.body_quat, c.joint, c.axis, c.anchor, c.qpos0, c.site_pos, c.site_quat,
-        jac, pos, quat,
-    )  # fmt: skip
+    site_kinematics(q, chain.packed, chain.site, jac, pos, quat)
     return pos, quat, jac
 
 

@@ -126,23 +126,37 @@ class ArmRecorder:
         if self._grip < 0:
             raise ValueError("the model has no site 'grip'")
         self._hand = hand
-        self._rows: list[np.ndarray] = []
+        nq = len(self._qadr)
+        # the joints' qpos entries as a slice where they are contiguous (a view, no gather)
+        first = int(self._qadr[0]) if nq else 0
+        contiguous = nq > 0 and np.array_equal(self._qadr, np.arange(first, first + nq))
+        self._qsel: slice | np.ndarray = slice(first, first + nq) if contiguous else self._qadr
+        self._nq = nq
+        self._rows = np.empty((256, nq + 7))  # grown by doubling; _n rows in use
+        self._n = 0
 
     def record(self, d: mujoco.MjData) -> None:
         """Append the current sample."""
+        if self._n == len(self._rows):
+            self._rows = np.concatenate([self._rows, np.empty_like(self._rows)])
+        row = self._rows[self._n]
+        nq = self._nq
         tg = None if self._hand is None else self._hand.last_target
         grip = d.site_xpos[self._grip]
         holds = tg is not None and tg.engaged and tg.position is not None
-        at = np.asarray(tg.position, dtype=np.float64) if holds and tg is not None else grip
-        self._rows.append(np.concatenate([d.qpos[self._qadr], grip, at, [float(holds)]]))
+        row[:nq] = d.qpos[self._qsel]
+        row[nq : nq + 3] = grip
+        row[nq + 3 : nq + 6] = tg.position if holds and tg is not None else grip
+        row[nq + 6] = float(holds)
+        self._n += 1
 
     def __len__(self) -> int:
-        return len(self._rows)
+        return self._n
 
     def columns(self) -> dict[str, np.ndarray]:
         """The recorded columns, one value per sample."""
         names = [*self.model.columns, *GRIP_COLUMNS, *HAND_COLUMNS, HOLDS_COLUMN]
-        a = np.array(self._rows, dtype=np.float64) if self._rows else np.zeros((0, len(names)))
+        a = self._rows[: self._n]
         out = {n: a[:, i].copy() for i, n in enumerate(names)}
         out[HOLDS_COLUMN] = out[HOLDS_COLUMN].astype(np.int64)
         return out

@@ -63,6 +63,22 @@ class SerialChain:
     site_pos: np.ndarray
     site_quat: np.ndarray
 
+    @property
+    def packed(self) -> np.ndarray:
+        """The bodies as one (n, 15) array, the kernels' argument: per row ``body_pos``,
+        ``body_quat``, ``axis``, ``anchor``, ``qpos0`` and ``joint`` (as a float, -1 rigid)."""
+        return np.ascontiguousarray(
+            np.column_stack(
+                [self.body_pos, self.body_quat, self.axis, self.anchor, self.qpos0, self.joint]
+            ),
+            dtype=np.float64,
+        )
+
+    @property
+    def site(self) -> np.ndarray:
+        """The site in the last body as one (7,) array: ``site_pos`` then ``site_quat``."""
+        return np.concatenate([self.site_pos, self.site_quat])
+
     @classmethod
     def from_model(cls, model: mujoco.MjModel, site: int, n_joints: int) -> SerialChain:
         """The chain of ``site`` in ``model``, whose hinges are among its first ``n_joints``.
@@ -150,25 +166,22 @@ def _normalize4(q: np.ndarray) -> None:
 @_jit
 def site_kinematics(
     q: np.ndarray,
-    body_pos: np.ndarray,
-    body_quat: np.ndarray,
-    joint: np.ndarray,
-    axis: np.ndarray,
-    anchor: np.ndarray,
-    qpos0: np.ndarray,
-    site_pos: np.ndarray,
-    site_quat: np.ndarray,
+    chain: np.ndarray,
+    site: np.ndarray,
     jac: np.ndarray,
     site_xpos: np.ndarray,
     site_xquat: np.ndarray,
 ) -> None:
     """Site pose and site Jacobian of the chain at joint angles ``q``.
 
+    ``chain`` and ``site`` are :attr:`SerialChain.packed` and :attr:`SerialChain.site`.
     Writes ``site_xpos`` (3,), the unit ``site_xquat`` (4,) and ``jac`` (6, len(q)): the
     linear rows (m/rad) then the angular rows, in the world frame, as ``mj_jacSite``.
-    The other arguments are the fields of :class:`SerialChain`.
     """
-    n = body_pos.shape[0]
+    body_pos, body_quat = chain[:, 0:3], chain[:, 3:7]
+    axis, anchor, qpos0 = chain[:, 7:10], chain[:, 10:13], chain[:, 13]
+    site_pos, site_quat = site[0:3], site[3:7]
+    n = chain.shape[0]
     pos = np.zeros(3)
     quat = np.array([1.0, 0.0, 0.0, 0.0])
     tmp3 = np.empty(3)
@@ -182,7 +195,7 @@ def site_kinematics(
         _qmul(quat, body_quat[i], tmp4)
         quat[:] = tmp4
         _normalize4(quat)
-        j = joint[i]
+        j = int(chain[i, 14])
         if j >= 0:
             _qrot(quat, anchor[i], tmp3)
             anchor_w = pos + tmp3
@@ -207,7 +220,7 @@ def site_kinematics(
     _normalize4(site_xquat)
     jac[:, :] = 0.0
     for i in range(n):
-        j = joint[i]
+        j = int(chain[i, 14])
         if j < 0:
             continue
         a = axes[i]
@@ -291,21 +304,16 @@ def dls_solve(
     max_iter: int,
     tol_position: float,
     tol_rotation: float,
-    body_pos: np.ndarray,
-    body_quat: np.ndarray,
-    joint: np.ndarray,
-    axis: np.ndarray,
-    anchor: np.ndarray,
-    qpos0: np.ndarray,
-    site_pos: np.ndarray,
-    site_quat: np.ndarray,
+    chain: np.ndarray,
+    site: np.ndarray,
     q_out: np.ndarray,
 ) -> tuple[float, float]:
     """Damped-least-squares IK from ``q0``: writes ``q_out``, returns the remaining errors.
 
     Each iteration steps ``Δq = Jᵀ (J Jᵀ + λ² I)⁻¹ e`` and clamps to ``[lo, hi]``; it stops
     when ``|e_p| < tol_position`` and ``|e_r| < tol_rotation`` or after ``max_iter`` steps.
-    Returns the position (m) and rotation (rad) error norms at ``q_out``.
+    Returns the position (m) and rotation (rad) error norms at ``q_out``. ``chain`` and
+    ``site`` are :attr:`SerialChain.packed` and :attr:`SerialChain.site`.
     """
     n = q0.shape[0]
     q_out[:] = q0
@@ -315,10 +323,7 @@ def dls_solve(
     err = np.empty(6)
     a = np.empty((6, 6))
     y = np.empty(6)
-    site_kinematics(
-        q_out, body_pos, body_quat, joint, axis, anchor, qpos0, site_pos, site_quat, jac, xpos,
-        xquat,
-    )  # fmt: skip
+    site_kinematics(q_out, chain, site, jac, xpos, xquat)
     _pose_error(position, quaternion, xpos, xquat, err)
     for _ in range(max_iter):
         ep = err[0] * err[0] + err[1] * err[1] + err[2] * err[2]
@@ -339,10 +344,7 @@ def dls_solve(
             for r in range(6):
                 s += jac[r, k] * y[r]
             q_out[k] = min(max(q_out[k] + s, lo[k]), hi[k])
-        site_kinematics(
-            q_out, body_pos, body_quat, joint, axis, anchor, qpos0, site_pos, site_quat, jac,
-            xpos, xquat,
-        )  # fmt: skip
+        site_kinematics(q_out, chain, site, jac, xpos, xquat)
         _pose_error(position, quaternion, xpos, xquat, err)
     ep = math.sqrt(err[0] * err[0] + err[1] * err[1] + err[2] * err[2])
     er = math.sqrt(err[3] * err[3] + err[4] * err[4] + err[5] * err[5])
@@ -533,10 +535,11 @@ def warm_up() -> float:
     tic = time.perf_counter()
     unit = np.array([1.0, 0.0, 0.0, 0.0])
     q = np.zeros(1)
+    chain = np.zeros((1, 15))
+    chain[0, 3] = chain[0, 9] = 1.0  # identity rotation, hinge about z
     dls_solve(
-        q, np.zeros(3), unit.copy(), 1e-4, q - 1.0, q + 1.0, 2, 1e-6, 1e-5, np.zeros((1, 3)),
-        unit[None, :].copy(), np.zeros(1, dtype=np.int64), np.array([[0.0, 0.0, 1.0]]),
-        np.zeros((1, 3)), np.zeros(1), np.array([0.1, 0.0, 0.0]), unit.copy(), np.empty(1),
+        q, np.zeros(3), unit.copy(), 1e-4, q - 1.0, q + 1.0, 2, 1e-6, 1e-5, chain,
+        np.array([0.1, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), np.empty(1),
     )  # fmt: skip
     servo_setpoints(np.zeros(6), np.zeros(6), 0.1, np.ones(6), 0.002, np.empty(6), np.empty((1, 6)))
     # with two or more contacts the fields are strided views, with fewer contiguous (the

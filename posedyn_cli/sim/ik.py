@@ -51,10 +51,7 @@ class DlsIk:
         self.lo = model.jnt_range[:n_joints, 0].copy()
         self.hi = model.jnt_range[:n_joints, 1].copy()
         self.chain = SerialChain.from_model(model, self.site, n_joints)
-        c = self.chain
-        self._chain_args = (
-            c.body_pos, c.body_quat, c.joint, c.axis, c.anchor, c.qpos0, c.site_pos, c.site_quat
-        )  # fmt: skip
+        self._packed, self._site = self.chain.packed, self.chain.site
 
     def solve(
         self,
@@ -85,7 +82,8 @@ class DlsIk:
             int(max_iter),
             float(tol_position),
             float(tol_rotation),
-            *self._chain_args,
+            self._packed,
+            self._site,
             q,
         )
         return IkResult(q=q, position_error=ep, rotation_error=er)
