@@ -62,12 +62,13 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install --quiet -e '.[test,sweep]'
 	touch $@
 
-# The numba kernels of the cell (IK, sensor wrenches, state checks), before the first stage
-# that simulates.
+# The numba kernels of the cell (IK, sensor wrenches, state checks) and of the controllers
+# (tip wrenches, commanded pose), before the first stage that simulates.
 WARM_CELL := $(BUILD)/.numba-warm-cell-$(CODE_HASH)
 $(WARM_CELL): | $(STAMP)
 	mkdir -p $(BUILD)
 	$(PY) -m posedyn_cli.sim.cell_jit
+	$(PY) -c "from posedyn_cli.control.kernels import warm_up; warm_up()"
 	touch $@
 
 # ---------------------------------------------------------------- the chain (docs/architecture.md)
@@ -166,7 +167,7 @@ test: $(STAMP)
 	# the numba kernels once more as plain Python: the JIT must not change what they compute
 	NUMBA_DISABLE_JIT=1 $(PY) -m pytest -q -p no:cacheprovider tests/test_diffeo.py \
 	  tests/test_ds_step.py tests/test_diffeo_jit.py tests/test_fast_paths.py \
-	  tests/test_cell_jit.py
+	  tests/test_cell_jit.py tests/test_control_kernels.py
 	$(MAKE) --no-print-directory golden-check
 
 lint: $(STAMP)
