@@ -254,3 +254,24 @@ def test_servo_setpoints_are_the_numpy_ramp_bit_for_bit(n) -> None:
         for k in range(n):
             assert np.array_equal(ctrl[k], q_ref + dq * ((k + 1) / n) + ff)
         assert np.all(np.abs(q1 - q_ref) <= max_step * (1 + 1e-12))
+
+
+def test_period_readings_add_the_noise_only_to_a_noisy_cell() -> None:
+    rng = np.random.default_rng(9)
+    lo, hi = -np.ones(6), np.ones(6)
+    ints = np.zeros(0, dtype=np.int32)
+    warn = np.zeros(8, dtype=np.int32)
+    hand = np.array([0.0, 1.0, 2.0, 0.1, -0.2, 0.3])
+    noise, sigma = rng.normal(size=12), np.full(12, 0.5)
+    for noisy in (False, True):
+        wrenches, reading = np.empty(15), np.empty(12)
+        code, count = cell_jit.period_readings(
+            np.zeros(0), ints, ints, ints, np.zeros((0, 9)), np.zeros((0, 3)), 0, np.zeros(3),
+            np.eye(3).ravel(), np.zeros(3), np.eye(3).ravel(), hand, np.zeros(3), True,
+            np.zeros(7), np.zeros(7), warn, np.zeros(1, dtype=np.int64), lo, hi, -0.5, noisy,
+            noise, sigma, wrenches, reading,
+        )  # fmt: skip
+        assert (code, count) == (cell_jit.STATE_OK, 0)
+        want = wrenches[:12] + noise * sigma if noisy else wrenches[:12]
+        assert np.array_equal(reading.view(np.int64), want.view(np.int64))  # bit for bit
+        assert np.array_equal(wrenches[:6], hand)  # S_in: the hand alone, at its origin

@@ -240,3 +240,34 @@ def test_realistic_cell_command_arrives_late_and_sensors_are_zeroed() -> None:
     for _ in range(50):
         cell.command(target, q)
     assert cell.read().position[0] == pytest.approx(target[0], abs=3e-4)
+
+
+def test_every_reading_of_the_realistic_cell_goes_through_its_sensor_models() -> None:
+    from pathlib import Path
+
+    from posedyn_cli.config import section
+    from posedyn_cli.geometry.quaternion import quat_from_matrix
+    from posedyn_cli.sim.config import CellConfig
+    from posedyn_cli.sim.setup import cell_for_run
+
+    pl = load_pipeline(Path(__file__).parents[1] / "pipelines" / "realistic.toml")
+    cell, _ = cell_for_run(pl, section(pl, "cell", CellConfig), seed=3)
+    q = quat_from_matrix(np.column_stack([[1, 0, 0], [0, -1, 0], [0, 0, -1]]))
+    p0 = np.array([0.5, 0.0, float(cell.mold.height(np.array([0.5, 0.0]))) + 0.03])
+    cell.reset(p0, q)
+    seen: dict[str, list[np.ndarray]] = {"in": [], "out": []}
+    for name, sensor in (("in", cell.sensor_in), ("out", cell.sensor_out)):
+        model = sensor.read
+
+        def spy(t, wrench, model=model, name=name):
+            out = model(t, wrench) + 1000.0  # a mark no ideal reading carries
+            seen[name].append(out)
+            return out
+
+        sensor.read = spy  # type: ignore[method-assign]
+    for k in range(1, 6):
+        cell.command(p0, q)
+        st = cell.read()
+        assert len(seen["in"]) == k and len(seen["out"]) == k  # one reading per period
+        assert np.array_equal(st.wrench_inner, seen["in"][-1])
+        assert np.array_equal(st.wrench_outer, seen["out"][-1])

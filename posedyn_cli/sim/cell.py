@@ -53,8 +53,8 @@ from posedyn_cli.sim.cell_jit import (
     STATE_OK,
     STATE_WARNING,
     contact_wrenches,
+    period_readings,
     servo_setpoints,
-    state_code,
 )
 from posedyn_cli.sim.config import CellConfig
 from posedyn_cli.sim.ik import DlsIk
@@ -158,6 +158,8 @@ class Cell:
         self._pad_lo = float(m.jnt_range[6, 0])
         self._warnings = np.array([int(w) for w in _INSTABILITY_WARNINGS], dtype=np.int64)
         self._wr = np.zeros(15)  # noise-free readings, see _wrenches
+        self._reading = np.zeros(12)  # the sensors' readings of the period, noise included
+        self._no_noise = np.zeros(12)
         self._n = config.substeps
         self._ctrl = np.zeros((self._n, 6))  # the period's ramp of set-points, see _advance
         self._max_step = self.control_period * JOINT_SPEED  # rad per period
@@ -361,9 +363,23 @@ class Cell:
             # The arm is position-servoed, so the wrench moves it only through the
             # controllers; its direct effect on the joints is micrometres.
             self._apply_hand(self._hand)
-        in_contact = self._wrenches() > 0
-        self._check(in_contact)
-        self._state = self._measure(fresh=True)
+        d = self.data
+        con = d.contact
+        # one draw of 12 is the same stream as two draws of 6 (S_in, then S_out)
+        noise = self._rng.normal(0.0, 1.0, 12) if self._noisy else self._no_noise
+        code, count = period_readings(
+            d.efc_force, con.efc_address, con.geom1, con.geom2, con.frame, con.pos,
+            self._tip_geom, d.site_xpos[self._s_in], d.site_xmat[self._s_in],
+            d.site_xpos[self._s_out], d.site_xmat[self._s_out], self._hand_wrench,
+            d.xipos[self._handle], self._hand is not None, d.qpos, d.qvel, d.warning.number,
+            self._warnings, self._q_lo, self._q_hi, self._pad_lo + 1e-4, self._noisy, noise,
+            self._sigma12, self._wr, self._reading,
+        )  # fmt: skip
+        if code != STATE_OK:
+            self._raise_state_error(code)
+        if count > 0:
+            self._check_contact_force()
+        self._state = self._state_from(self._reading)
 
     def _apply_hand(self, hand: HandModel) -> None:
         d = self.data
@@ -417,43 +433,40 @@ class Cell:
 
     def _measure(self, fresh: bool = False) -> RobotState:
         """The state the controllers read; ``fresh``: ``_wr`` already holds this state's."""
-        d = self.data
         if not fresh:
             self._wrenches()
         w = self._wr[:12]
         if self._noisy:
             # one draw of 12 is the same stream as two draws of 6 (S_in, then S_out)
             w = w + self._rng.normal(0.0, 1.0, 12) * self._sigma12
+        return self._state_from(w)
+
+    def _state_from(self, reading: np.ndarray) -> RobotState:
+        """A :class:`RobotState` of the present pose and the sensor ``reading`` (12,).
+
+        Every reading the cell hands out is made here (a subclass with sensor models
+        overrides it: :class:`posedyn_cli.sim.real_cell.RealCell`).
+        """
+        d = self.data
         mujoco.mju_mat2Quat(self._quatbuf, d.site_xmat[self._tip])
         q = self._quatbuf.copy()
         return RobotState(
             t=float(d.time),
             position=d.site_xpos[self._tip].copy(),
             quaternion=q if q[0] >= 0 else -q,
-            wrench_inner=w[:6].copy(),
-            wrench_outer=w[6:].copy(),
+            wrench_inner=reading[:6].copy(),
+            wrench_outer=reading[6:].copy(),
         )
 
-    def _check(self, in_contact: bool) -> None:
-        """Raise :class:`SimulationError` if the state left the valid range.
-
-        ``in_contact``: the tip touches the mold (``_wr`` holds its total force).
-        """
-        d = self.data
-        code = state_code(
-            d.qpos, d.qvel, d.warning.number, self._warnings, self._q_lo, self._q_hi,
-            self._pad_lo + 1e-4,
-        )  # fmt: skip
-        if code != STATE_OK:
-            self._raise_state_error(code)
-        if in_contact:
-            total = self._wr[12:15]
-            f = math.sqrt(total.dot(total))  # as np.linalg.norm computes it
-            if f > self.config.max_contact_force:
-                raise SimulationError(
-                    f"t={self.time:.3f} s: runaway contact force {f:.0f} N at the tool tip "
-                    f"(limit [cell].max_contact_force = {self.config.max_contact_force:g} N)"
-                )
+    def _check_contact_force(self) -> None:
+        """Raise :class:`SimulationError` if the contact force in ``_wr`` is above the limit."""
+        total = self._wr[12:15]
+        f = math.sqrt(total.dot(total))  # as np.linalg.norm computes it
+        if f > self.config.max_contact_force:
+            raise SimulationError(
+                f"t={self.time:.3f} s: runaway contact force {f:.0f} N at the tool tip "
+                f"(limit [cell].max_contact_force = {self.config.max_contact_force:g} N)"
+            )
 
     def _raise_state_error(self, code: int) -> None:
         """The :class:`SimulationError` of a :func:`state_code` other than ``STATE_OK``."""

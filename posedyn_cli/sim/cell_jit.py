@@ -519,6 +519,54 @@ def state_code(
     return STATE_OK
 
 
+@_jit
+def period_readings(
+    efc_force: np.ndarray,
+    efc_address: np.ndarray,
+    geom1: np.ndarray,
+    geom2: np.ndarray,
+    frame: np.ndarray,
+    point: np.ndarray,
+    tip: int,
+    in_xpos: np.ndarray,
+    in_xmat: np.ndarray,
+    out_xpos: np.ndarray,
+    out_xmat: np.ndarray,
+    hand_wrench: np.ndarray,
+    hand_point: np.ndarray,
+    with_hand: bool,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    warning_number: np.ndarray,
+    instability: np.ndarray,
+    q_lo: np.ndarray,
+    q_hi: np.ndarray,
+    pad_floor: float,
+    noisy: bool,
+    noise: np.ndarray,
+    sigma: np.ndarray,
+    wrenches: np.ndarray,
+    reading: np.ndarray,
+) -> tuple[int, int]:
+    """The end of a control period in one call: the wrenches, the state check, the noise.
+
+    Writes ``wrenches`` as :func:`contact_wrenches` and ``reading`` (12,): the two sensors'
+    readings, ``wrenches[:12] + noise * sigma`` when ``noisy`` (``noise`` standard normal
+    draws, S_in's six then S_out's; ``sigma`` their standard deviations), else
+    ``wrenches[:12]`` as they are.
+    Returns the :func:`state_code` and the number of tip contacts. The arguments are those
+    of :func:`contact_wrenches` and :func:`state_code`.
+    """
+    count = contact_wrenches(
+        efc_force, efc_address, geom1, geom2, frame, point, tip, in_xpos, in_xmat, out_xpos,
+        out_xmat, hand_wrench, hand_point, with_hand, wrenches,
+    )  # fmt: skip
+    code = state_code(qpos, qvel, warning_number, instability, q_lo, q_hi, pad_floor)
+    for i in range(12):
+        reading[i] = wrenches[i] + noise[i] * sigma[i] if noisy else wrenches[i]
+    return code, count
+
+
 def _strided(shape: tuple[int, ...], dtype: type, fill: float = 0) -> np.ndarray:
     """An array with the layout of an ``MjData`` struct field (non-contiguous)."""
     return np.full((*shape[:-1], 2 * shape[-1]), fill, dtype=dtype)[..., : shape[-1]]
@@ -552,10 +600,21 @@ def warm_up() -> float:
             np.zeros(0), ints, ints, ints, frame, point, 0, np.zeros(3), np.eye(3).ravel(),
             np.zeros(3), np.eye(3).ravel(), np.zeros(6), np.zeros(3), True, np.empty(15),
         )  # fmt: skip
+    warnings = _strided((8, 1), np.int32)[:, 0]
     state_code(
-        np.zeros(7), np.zeros(7), _strided((8, 1), np.int32)[:, 0], np.zeros(1, dtype=np.int64),
-        -np.ones(6), np.ones(6), -1.0,
+        np.zeros(7), np.zeros(7), warnings, np.zeros(1, dtype=np.int64), -np.ones(6), np.ones(6),
+        -1.0,
     )  # fmt: skip
+    for ints, frame, point in (
+        (_strided((2, 1), np.int32, -1)[:, 0], _strided((2, 9), float), _strided((2, 3), float)),
+        (np.zeros(0, dtype=np.int32), np.zeros((0, 9)), np.zeros((0, 3))),
+    ):
+        period_readings(
+            np.zeros(0), ints, ints, ints, frame, point, 0, np.zeros(3), np.eye(3).ravel(),
+            np.zeros(3), np.eye(3).ravel(), np.zeros(6), np.zeros(3), True, np.zeros(7),
+            np.zeros(7), warnings, np.zeros(1, dtype=np.int64), -np.ones(6), np.ones(6), -1.0,
+            True, np.zeros(12), np.zeros(12), np.empty(15), np.empty(12),
+        )  # fmt: skip
     return time.perf_counter() - tic
 
 

@@ -177,8 +177,10 @@ class RealisticCell(Cell):
             mujoco.mj_step(m, d)
         self._end_period()
 
-    def _measure(self, fresh: bool = False) -> RobotState:
-        st = super()._measure(fresh)
+    def _state_from(self, reading: np.ndarray) -> RobotState:
+        """The state with the sensors' readings passed through their models (every reading
+        of the cell, at the end of a period and after a reset, comes through here)."""
+        st = super()._state_from(reading)
         return RobotState(
             t=st.t,
             position=st.position,
