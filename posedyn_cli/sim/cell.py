@@ -95,6 +95,43 @@ class HandModel(Protocol):
 
 
 @dataclass(frozen=True)
+class _DataViews:
+    """Views into an ``MjData``'s fixed-size arrays that the cell reads every period.
+
+    ``MjData`` allocates these once, so the views stay valid for its lifetime; fetching
+    them once saves an attribute lookup and a new array object per use (the contact and
+    constraint arrays change length with the contacts and are fetched each period).
+    """
+
+    qpos: np.ndarray
+    qvel: np.ndarray
+    warnings: np.ndarray
+    tip_xpos: np.ndarray
+    tip_xmat: np.ndarray
+    in_xpos: np.ndarray
+    in_xmat: np.ndarray
+    out_xpos: np.ndarray
+    out_xmat: np.ndarray
+    handle_xipos: np.ndarray
+
+    @classmethod
+    def of(cls, d: mujoco.MjData, tip: int, s_in: int, s_out: int, handle: int) -> _DataViews:
+        """The views of ``d`` for the given site and body ids."""
+        return cls(
+            qpos=d.qpos,
+            qvel=d.qvel,
+            warnings=d.warning.number,
+            tip_xpos=d.site_xpos[tip],
+            tip_xmat=d.site_xmat[tip],
+            in_xpos=d.site_xpos[s_in],
+            in_xmat=d.site_xmat[s_in],
+            out_xpos=d.site_xpos[s_out],
+            out_xmat=d.site_xmat[s_out],
+            handle_xipos=d.xipos[handle],
+        )
+
+
+@dataclass(frozen=True)
 class LinkPoses:
     """Poses of the arm's bodies in {B}: names, positions (n, 3) m, quaternions (n, 4)."""
 
@@ -156,6 +193,7 @@ class Cell:
         self._q_lo = m.jnt_range[:6, 0] + 1e-3
         self._q_hi = m.jnt_range[:6, 1] - 1e-3
         self._pad_lo = float(m.jnt_range[6, 0])
+        self._pad_floor = self._pad_lo + 1e-4  # the pad "bottomed out" below this
         self._warnings = np.array([int(w) for w in _INSTABILITY_WARNINGS], dtype=np.int64)
         self._wr = np.zeros(15)  # noise-free readings, see _wrenches
         self._reading = np.zeros(12)  # the sensors' readings of the period, noise included
@@ -173,6 +211,7 @@ class Cell:
         # mj_step2 may reuse the position/velocity stages of the last mj_forward (see
         # _advance); it integrates with Euler or implicit, never RK4
         self._split_step = m.opt.integrator != mujoco.mjtIntegrator.mjINT_RK4
+        self._views = _DataViews.of(self.data, self._tip, self._s_in, self._s_out, self._handle)
         self.data.qpos[:6] = SEED_JOINTS
         mujoco.mj_forward(m, self.data)
         self._forwarded = True
@@ -363,16 +402,15 @@ class Cell:
             # The arm is position-servoed, so the wrench moves it only through the
             # controllers; its direct effect on the joints is micrometres.
             self._apply_hand(self._hand)
-        d = self.data
-        con = d.contact
+        con = d.contact  # (its arrays are as long as this period's contact list)
+        v = self._views
         # one draw of 12 is the same stream as two draws of 6 (S_in, then S_out)
         noise = self._rng.normal(0.0, 1.0, 12) if self._noisy else self._no_noise
         code, count = period_readings(
             d.efc_force, con.efc_address, con.geom1, con.geom2, con.frame, con.pos,
-            self._tip_geom, d.site_xpos[self._s_in], d.site_xmat[self._s_in],
-            d.site_xpos[self._s_out], d.site_xmat[self._s_out], self._hand_wrench,
-            d.xipos[self._handle], self._hand is not None, d.qpos, d.qvel, d.warning.number,
-            self._warnings, self._q_lo, self._q_hi, self._pad_lo + 1e-4, self._noisy, noise,
+            self._tip_geom, v.in_xpos, v.in_xmat, v.out_xpos, v.out_xmat, self._hand_wrench,
+            v.handle_xipos, self._hand is not None, v.qpos, v.qvel, v.warnings,
+            self._warnings, self._q_lo, self._q_hi, self._pad_floor, self._noisy, noise,
             self._sigma12, self._wr, self._reading,
         )  # fmt: skip
         if code != STATE_OK:
@@ -409,7 +447,7 @@ class Cell:
         is MuJoCo's constraint force in the contact frame (elliptic cones:
         ``efc_force[efc_address:][:3]``, what ``mj_contactForce`` returns).
         """
-        d = self.data
+        d, v = self.data, self._views
         con = d.contact
         return int(
             contact_wrenches(
@@ -420,12 +458,12 @@ class Cell:
                 con.frame,
                 con.pos,
                 self._tip_geom,
-                d.site_xpos[self._s_in],
-                d.site_xmat[self._s_in],
-                d.site_xpos[self._s_out],
-                d.site_xmat[self._s_out],
+                v.in_xpos,
+                v.in_xmat,
+                v.out_xpos,
+                v.out_xmat,
                 self._hand_wrench,
-                d.xipos[self._handle],
+                v.handle_xipos,
                 self._hand is not None,
                 self._wr,
             )
@@ -447,12 +485,12 @@ class Cell:
         Every reading the cell hands out is made here (a subclass with sensor models
         overrides it: :class:`posedyn_cli.sim.real_cell.RealCell`).
         """
-        d = self.data
-        mujoco.mju_mat2Quat(self._quatbuf, d.site_xmat[self._tip])
+        v = self._views
+        mujoco.mju_mat2Quat(self._quatbuf, v.tip_xmat)
         q = self._quatbuf.copy()
         return RobotState(
-            t=float(d.time),
-            position=d.site_xpos[self._tip].copy(),
+            t=float(self.data.time),
+            position=v.tip_xpos.copy(),
             quaternion=q if q[0] >= 0 else -q,
             wrench_inner=reading[:6].copy(),
             wrench_outer=reading[6:].copy(),

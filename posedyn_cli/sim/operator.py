@@ -106,13 +106,24 @@ class Grip:
         out = np.zeros(6)
         if not tg.engaged:
             return out
-        f = np.array(tg.force, dtype=np.float64)
-        mask = tg.stiffness_mask
+        # per axis in plain floats, the operations of the vector form in the same order:
+        # f = force + mask (k (p* − p) + d (v* − v)) − (1 − mask) d_axial v
+        fx, fy, fz = (float(v) for v in tg.force)
+        mx, my, mz = (float(v) for v in tg.stiffness_mask)
+        vx, vy, vz = (float(v) for v in linear_velocity)
         if tg.position is not None:
-            f += mask * (
-                c.stiffness * (tg.position - position) + c.damping * (tg.velocity - linear_velocity)
-            )
-        f -= (1.0 - mask) * c.axial_damping * linear_velocity
+            k, b = c.stiffness, c.damping
+            px, py, pz = (float(v) for v in position)
+            tx, ty, tz = (float(v) for v in tg.position)
+            wx, wy, wz = (float(v) for v in tg.velocity)
+            fx += mx * (k * (tx - px) + b * (wx - vx))
+            fy += my * (k * (ty - py) + b * (wy - vy))
+            fz += mz * (k * (tz - pz) + b * (wz - vz))
+        ax = c.axial_damping
+        fx -= (1.0 - mx) * ax * vx
+        fy -= (1.0 - my) * ax * vy
+        fz -= (1.0 - mz) * ax * vz
+        f = np.array([fx, fy, fz])
         n = math.sqrt(f.dot(f))  # as np.linalg.norm computes it
         if n > c.max_force:
             f *= c.max_force / n
