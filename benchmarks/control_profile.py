@@ -6,8 +6,10 @@ of the control loop (``run_episode``): the cell (IK, physics, contacts, sensor r
 the planner step, the motion controllers (admittance C / A, speed caps, integration), the
 supervisor rules, the sensing (wrenches about the tip), the non-finite checks, the
 logging, and the rest of the loop body. Also prints the real-time factor of an unprofiled
-run (median of ``--runs``). cProfile adds its own overhead per Python call, so the shares,
-not the absolute times, are the figures.
+run (median of ``--runs``) and the wall time of one control period it implies. cProfile
+adds its own overhead per Python call, so the shares, not the profiled times, are the
+figures; the "≈ µs per period" column spreads the unprofiled period's time by the shares
+(a guide: parts made of many small Python calls are inflated more than compiled ones).
 
 Run: ``OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/control_profile.py [--model M]
 [--control-period 0.002] [--runs 3]`` (without ``--model`` it fits the DS to demo 2).
@@ -97,18 +99,22 @@ def main() -> None:
         profiler.disable()
     stats = pstats.Stats(profiler)
     loop = _loop_time(stats)
+    rtf = statistics.median(rtfs)
+    period_us = 1e6 * args.control_period / rtf
     print(
         f"DS, nominal, control period {args.control_period} s: "
-        f"{statistics.median(rtfs):.1f}x real time (median of {len(rtfs)} runs)\n"
+        f"{rtf:.1f}x real time (median of {len(rtfs)} runs), {period_us:.0f} µs per period\n"
     )
-    print("| part of the control loop | share |")
-    print("|---|---:|")
+    print("| part of the control loop | share | ≈ µs per period |")
+    print("|---|---:|---:|")
     named = 0.0
     for label, (suffix, names) in PARTS.items():
         t = _cumulative(stats, suffix, names)
         named += t
-        print(f"| {label} | {100 * t / loop:.0f} % |")
-    print(f"| rest of the loop body (copies, branches) | {100 * (loop - named) / loop:.0f} % |")
+        print(f"| {label} | {100 * t / loop:.0f} % | {period_us * t / loop:.0f} |")
+    rest = (loop - named) / loop
+    label = "rest of the loop body (copies, branches)"
+    print(f"| {label} | {100 * rest:.0f} % | {period_us * rest:.0f} |")
 
 
 if __name__ == "__main__":
