@@ -501,3 +501,59 @@ def test_golden_rare_stop_not_drawn_checks_the_share_not_the_time(tmp_path: Path
         "compare", *map(str, all_stop), "-o", str(tmp_path / "c.md"), "--golden", str(golden)
     )
     assert res.exit_code == 1 and "aborted_share" in res.output
+
+
+def test_golden_row_that_often_stops_all_stopped_checks_the_share(tmp_path: Path) -> None:
+    # 5 of 10 runs stopped when the golden file was made; a 2-run check in which both stop
+    # has no completed run to measure: its metrics are noted, the aborted share is checked
+    reason = "contact force 55.0 N over the sensor range (50 N)"
+    made = [
+        make_run_dir(
+            tmp_path / f"m{i}",
+            "ds",
+            "interaction",
+            seed=i,
+            aborted=i % 2 == 1,
+            abort_reason=reason if i % 2 == 1 else None,
+            overrides={"duration_s": 1.5 if i % 2 == 1 else 12.0},
+        )
+        for i in range(10)
+    ]
+    golden = tmp_path / "g.toml"
+    args = ("-o", str(tmp_path / "c.md"))
+    assert invoke("compare", *map(str, made), *args, "--write-golden", str(golden)).exit_code == 0
+    both_stop = [
+        make_run_dir(
+            tmp_path / f"f{i}",
+            "ds",
+            "interaction",
+            seed=i,
+            aborted=True,
+            abort_reason=reason,
+            overrides={"duration_s": 1.5},
+        )
+        for i in range(2)
+    ]
+    res = invoke("compare", *map(str, both_stop), *args, "--golden", str(golden))
+    assert res.exit_code == 0, res.output
+    assert "every run stopped, so position_rmse_mm" in res.output
+    assert res.output.count("every run stopped") == 1  # one note for the row
+    # a row whose golden runs never stopped still fails when every run stops
+    never = [make_run_dir(tmp_path / f"n{i}", "ds", "nominal", seed=i) for i in range(10)]
+    golden2 = tmp_path / "g2.toml"
+    assert invoke("compare", *map(str, never), *args, "--write-golden", str(golden2)).exit_code == 0
+    stops = [
+        make_run_dir(
+            tmp_path / f"s{i}",
+            "ds",
+            "nominal",
+            seed=i,
+            aborted=True,
+            abort_reason=reason,
+            overrides={"duration_s": 1.5},
+        )
+        for i in range(2)
+    ]
+    res = invoke("compare", *map(str, stops), *args, "--golden", str(golden2))
+    assert res.exit_code == 1 and "aborted_share" in res.output
+    assert "no value measured" in res.output  # and its metrics are failures, not notes

@@ -1004,6 +1004,7 @@ def check_golden(
             else:
                 report.missing_rows.append((g.planner, g.scenario))
             continue
+        unmeasured: list[str] = []
         for name, e in g.metrics.items():
             stat = row.stats[name]
             if name == ABORT_TIME_KEY and stat.n == 0:
@@ -1013,6 +1014,18 @@ def check_golden(
                     f"{g.planner}/{g.scenario}: no run stopped, abort time "
                     "not checked (the aborted share is)"
                 )
+                continue
+            expected_share = g.metrics.get(ABORTED_KEY)
+            if (
+                name not in (ABORTED_KEY, ABORT_TIME_KEY)
+                and stat.n == 0
+                and expected_share is not None
+                and expected_share.mean > 0.0
+            ):
+                # every run of the row stopped, as some of the golden runs did: the metrics
+                # of the runs that went on cannot be drawn from this sample; whether so many
+                # stops are expected is the aborted share's check
+                unmeasured.append(name)
                 continue
             # the aborted share is over every run of the row, the others over its usable runs
             report.checks.append(
@@ -1025,6 +1038,11 @@ def check_golden(
                     e.tolerance(stat.n, golden.k),
                     stat.n,
                 )
+            )
+        if unmeasured:
+            report.notes.append(
+                f"{g.planner}/{g.scenario}: every run stopped, so {', '.join(unmeasured)} "
+                "(of the runs that go on) not checked (the aborted share is)"
             )
         for a in row.aborted:
             pattern = reason_pattern(str(a.metrics.get("abort_reason") or ""))
