@@ -240,3 +240,14 @@ def test_mujoco_sensors_leave_the_simulation_untouched(cell) -> None:
     assert flags & mujoco.mjtDisableBit.mjDSBL_SENSOR  # the cell's own steps skip them
     for k, v in before.items():
         assert np.array_equal(getattr(d, k), v), k
+
+
+@pytest.mark.parametrize("damping", [0.0, -0.01, float("inf"), float("nan")])
+def test_ik_damping_must_be_positive_and_finite(repo_root, damping) -> None:
+    import dataclasses
+
+    from posedyn_cli.sim.config import CellConfig
+
+    cfg = section(load_pipeline(repo_root / "pipelines" / "layup.toml"), "cell", CellConfig)
+    with pytest.raises(ValueError, match="ik_damping must be finite and > 0"):
+        dataclasses.replace(cfg, ik_damping=damping)

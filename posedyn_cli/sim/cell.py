@@ -469,10 +469,10 @@ class Cell:
             )
         )
 
-    def _measure(self, fresh: bool = False) -> RobotState:
-        """The state the controllers read; ``fresh``: ``_wr`` already holds this state's."""
-        if not fresh:
-            self._wrenches()
+    def _measure(self) -> RobotState:
+        """The state the controllers read, measured now (the end of a period makes it in
+        :meth:`_end_period`, with the same operations in one kernel)."""
+        self._wrenches()
         w = self._wr[:12]
         if self._noisy:
             # one draw of 12 is the same stream as two draws of 6 (S_in, then S_out)
@@ -483,7 +483,7 @@ class Cell:
         """A :class:`RobotState` of the present pose and the sensor ``reading`` (12,).
 
         Every reading the cell hands out is made here (a subclass with sensor models
-        overrides it: :class:`posedyn_cli.sim.real_cell.RealCell`).
+        overrides it: :class:`posedyn_cli.sim.real_cell.RealisticCell`).
         """
         v = self._views
         mujoco.mju_mat2Quat(self._quatbuf, v.tip_xmat)

@@ -108,6 +108,10 @@ class CellConfig:
             self.handle_mass > 0 and self.tool_mass > 0 and 0 < self.max_contact_force < math.inf
         ):
             raise ValueError("handle_mass, tool_mass and max_contact_force must be finite and > 0")
+        if not 0 < self.ik_damping < math.inf:
+            # the damped least squares solves (J Jᵀ + λ² I) by Cholesky: λ = 0 fails at a
+            # singular arm pose
+            raise ValueError("ik_damping must be finite and > 0")
 
     @property
     def substeps(self) -> int:
