@@ -94,11 +94,19 @@ class EpisodeLog:
 
     def append(self, **values: object) -> None:
         """Add one period (every name of :data:`LOG_FIELDS`)."""
+        self.append_row(*(values[k] for k in LOG_FIELDS))
+
+    def append_row(self, *values: object) -> None:
+        """Add one period, its values in the order of :data:`LOG_FIELDS` (the loop's form:
+        no keyword dictionary per period)."""
+        if len(values) != len(LOG_FIELDS):
+            raise ValueError(f"a log row has {len(LOG_FIELDS)} values, got {len(values)}")
         # one list per field, no container per period: a run's log adds no objects for
         # Python's garbage collector to track (a dict a period made a full collection of
         # the heap, ~70 ms, fall into some runs)
-        for k, column in self.rows.items():
-            column.append(values[k])
+        rows = self.rows
+        for name, value in zip(LOG_FIELDS, values, strict=True):
+            rows[name].append(value)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The log as numpy arrays (``subtask`` as int64 :class:`Subtask` codes)."""
@@ -254,23 +262,23 @@ def run_episode(
                 cmd_p, cmd_q, dvz = state.position, state.quaternion, 0.0
         if not math.isfinite(fd):
             fd = 0.0  # only on a stopped run's last row (logged, never commanded)
-        log.append(
-            t=t,
-            position=np.array(state.position, float),
-            quaternion=np.array(state.quaternion, float),
-            command_position=np.array(cmd_p, float),
-            command_quaternion=np.array(cmd_q, float),
-            contact=fe,
-            inner=np.array(state.wrench_inner, float),
-            outer=np.array(state.wrench_outer, float),
-            operator=op_b,
-            desired_force=fd,
-            normal_force=float(fe[2]),
-            subtask=row_subtask,
-            alpha=alpha,
-            step_time=step_time,
-            demo_index=float(step.demo_index),
-            correction_z=dvz,
+        log.append_row(  # the order of LOG_FIELDS
+            t,
+            np.array(state.position, float),
+            np.array(state.quaternion, float),
+            np.array(cmd_p, float),
+            np.array(cmd_q, float),
+            fe,
+            np.array(state.wrench_inner, float),
+            np.array(state.wrench_outer, float),
+            op_b,
+            fd,
+            float(fe[2]),
+            row_subtask,
+            alpha,
+            step_time,
+            float(step.demo_index),
+            dvz,
         )
         if progress is not None:
             progress(t)
