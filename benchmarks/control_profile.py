@@ -45,7 +45,7 @@ PARTS = {
         ("_non_finite", "_non_finite_step", "_non_finite_command"),
     ),
     "desired force lookup": ("learning/pose_ds.py", ("desired_force",)),
-    "logging: episode row": ("control/episode.py", ("append",)),
+    "logging: episode row": ("control/episode.py", ("append", "append_row")),
     "logging: arm poses (hook)": ("stages/reproduce_run.py", ("hook",)),
 }
 
