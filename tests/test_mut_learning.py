@@ -123,18 +123,18 @@ def test_malformed_ds_model_is_a_data_error(ds_file, tmp_path) -> None:
 def test_forced_numba_cache_dir_is_made_and_set(tmp_path, monkeypatch) -> None:
     import numba
 
-    from posedyn_cli.learning import diffeo_jit
+    from posedyn_cli import jit  # the cache plumbing of every kernel (DS, cell, control)
 
     blocker = tmp_path / "file"
     blocker.write_text("not a directory")
     unwritable = blocker / "cache"
-    forced = diffeo_jit.choose_cache_dir(unwritable, unwritable, None)
+    forced = jit.choose_cache_dir(unwritable, unwritable, None)
     uid = os.getuid() if hasattr(os, "getuid") else 0
     assert forced == Path(tempfile.gettempdir()) / f"posedyn-numba-cache-{uid}"
     # NUMBA_CACHE_DIR that cannot be written does not count
-    assert diffeo_jit.choose_cache_dir(unwritable, unwritable, str(unwritable)) == forced
-    assert diffeo_jit.choose_cache_dir(unwritable, unwritable, "") == forced
-    assert diffeo_jit.is_writable_dir(tmp_path / "new" / "deep")  # created on the way
+    assert jit.choose_cache_dir(unwritable, unwritable, str(unwritable)) == forced
+    assert jit.choose_cache_dir(unwritable, unwritable, "") == forced
+    assert jit.is_writable_dir(tmp_path / "new" / "deep")  # created on the way
     target = tmp_path / "forced" / "numba"
     seen: list[tuple] = []
 
@@ -142,17 +142,17 @@ def test_forced_numba_cache_dir_is_made_and_set(tmp_path, monkeypatch) -> None:
         seen.append((source_dir, user_dir, env_dir))
         return target
 
-    monkeypatch.setattr(diffeo_jit, "choose_cache_dir", fake_choose)
+    monkeypatch.setattr(jit, "choose_cache_dir", fake_choose)
     monkeypatch.setenv("NUMBA_CACHE_DIR", "/some/where")
     monkeypatch.setattr(numba.config, "CACHE_DIR", numba.config.CACHE_DIR)
-    assert diffeo_jit.ensure_cache_dir() == target
+    assert jit.ensure_cache_dir() == target
     assert target.is_dir() and str(target) == numba.config.CACHE_DIR
     source_dir, user_dir, env_dir = seen[0]
-    assert source_dir == Path(diffeo_jit.__file__).resolve().parent / "__pycache__"
+    assert source_dir == Path(jit.__file__).resolve().parent / "__pycache__"
     assert user_dir.name == "numba" and env_dir == "/some/where"
-    monkeypatch.setattr(diffeo_jit, "choose_cache_dir", lambda *a: None)
+    monkeypatch.setattr(jit, "choose_cache_dir", lambda *a: None)
     numba.config.CACHE_DIR = "unchanged"
-    assert diffeo_jit.ensure_cache_dir() is None and numba.config.CACHE_DIR == "unchanged"
+    assert jit.ensure_cache_dir() is None and numba.config.CACHE_DIR == "unchanged"
 
 
 def test_warm_up_runs_the_kernels_and_times_them() -> None:

@@ -13,13 +13,10 @@ of :mod:`posedyn_cli.control.motion`.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from typing import Any, TypeVar
 
 import numpy as np
-from numba import njit
 
-F = TypeVar("F", bound=Callable[..., Any])
+from posedyn_cli.jit import njit_cached
 
 #: Layout of :func:`tip_wrenches_kernel`'s output: ``F_e`` in {E}, the operator's wrench in
 #: {B} and in {E} (6 each).
@@ -38,15 +35,7 @@ CMD_CORRECTION = slice(13, 19)
 CMD_SIZE = 19
 
 
-def _jit(func: F) -> F:
-    """``njit(cache=True)``, or uncached where numba finds no writable cache directory."""
-    try:
-        return njit(cache=True)(func)
-    except RuntimeError:  # no cache locator for this file (read-only install, no home)
-        return njit(func)
-
-
-@_jit
+@njit_cached
 def _rotation(q: np.ndarray) -> np.ndarray:
     """Rotation matrix of a unit quaternion (as ``geometry.quaternion.rotation_matrix``)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -63,7 +52,7 @@ def _rotation(q: np.ndarray) -> np.ndarray:
     return r
 
 
-@_jit
+@njit_cached
 def _to_tip(w: np.ndarray, d: float, out: np.ndarray) -> None:
     """A reading moved from its sensor origin to the tip, in tool axes (``τ + [0, 0, d] × f``)."""
     out[0] = w[0]
@@ -74,7 +63,7 @@ def _to_tip(w: np.ndarray, d: float, out: np.ndarray) -> None:
     out[5] = w[5]
 
 
-@_jit
+@njit_cached
 def tip_wrenches_kernel(
     w_inner: np.ndarray, w_outer: np.ndarray, quaternion: np.ndarray, d_inner: float, d_outer: float
 ) -> np.ndarray:
@@ -103,13 +92,13 @@ def tip_wrenches_kernel(
     return out
 
 
-@_jit
+@njit_cached
 def _norm(v: np.ndarray) -> float:
     """``np.linalg.norm`` of a vector: ``sqrt`` of the BLAS dot."""
     return math.sqrt(np.dot(v, v))
 
 
-@_jit
+@njit_cached
 def command_kernel(
     position: np.ndarray,
     quaternion: np.ndarray,

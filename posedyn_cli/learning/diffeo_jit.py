@@ -1,75 +1,41 @@
-"""numba JIT settings for the DS hot loops: on-disk cache that works from an installed package.
+"""The DS hot loops' kernels: which they are, whether numba's cache holds them, warm-up.
 
-``@njit(cache=True)`` stores compiled code beside the source (``__pycache__``) when that
-directory is writable, else in the user-wide cache (``~/.cache/numba``), or first in
-``$NUMBA_CACHE_DIR`` when set; numba probes each by writing a temporary file. When none is
-writable (a read-only site-packages and no writable home, e.g. a locked-down container)
-numba refuses to decorate at import time. :func:`ensure_cache_dir` detects that case and
-points numba at a per-user directory under the system temp directory instead, so the
-package always imports and still caches. A cold compile of all DS kernels takes ~6 s on
-the project machine, loading them from the cache ~1 s: :func:`warm_up` measures it so
-that callers can report it apart from the fit and step times.
+They are compiled with :func:`posedyn_cli.jit.njit_cached` (the on-disk cache that works
+from an installed package; its helpers are re-exported here). A cold compile of all DS
+kernels takes ~6 s on the project machine, loading them from the cache ~1 s:
+:func:`warm_up` measures it so that callers can report it apart from the fit and step
+times.
 """
 
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any, TypeVar
 
 import numba
-from numba import njit
+
+from posedyn_cli.jit import (
+    cache_place,
+    choose_cache_dir,
+    ensure_cache_dir,
+    is_writable_dir,
+)
+from posedyn_cli.jit import njit_cached as _njit_cached
+
+__all__ = [
+    "KERNELS",
+    "cache_place",
+    "choose_cache_dir",
+    "ensure_cache_dir",
+    "is_cached",
+    "is_writable_dir",
+    "njit_cached",
+    "warm_up",
+]
 
 F = TypeVar("F", bound=Callable[..., Any])
-
-
-def is_writable_dir(path: Path) -> bool:
-    """Whether ``path`` can be created (if missing) and written to, as numba checks it."""
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        tempfile.TemporaryFile(dir=path).close()
-    except OSError:
-        return False
-    return True
-
-
-def choose_cache_dir(source_dir: Path, user_dir: Path, env_dir: str | None) -> Path | None:
-    """The directory to force as numba's cache, or None when numba finds one on its own.
-
-    Parameters
-    ----------
-    source_dir : Path
-        The package's ``__pycache__`` directory (numba's in-tree cache).
-    user_dir : Path
-        numba's user-wide cache directory.
-    env_dir : str or None
-        The value of ``NUMBA_CACHE_DIR``.
-    """
-    if env_dir and is_writable_dir(Path(env_dir)):
-        return None
-    if is_writable_dir(source_dir) or is_writable_dir(user_dir):
-        return None
-    uid = os.getuid() if hasattr(os, "getuid") else 0
-    return Path(tempfile.gettempdir()) / f"posedyn-numba-cache-{uid}"
-
-
-def ensure_cache_dir() -> Path | None:
-    """Make sure numba has a writable cache directory; return the one forced, if any."""
-    from numba.misc import appdirs
-
-    user_dir = Path(appdirs.AppDirs(appname="numba", appauthor=False).user_cache_dir)
-    source_dir = Path(__file__).resolve().parent / "__pycache__"
-    forced = choose_cache_dir(source_dir, user_dir, os.environ.get("NUMBA_CACHE_DIR"))
-    if forced is not None:
-        forced.mkdir(parents=True, exist_ok=True)
-        numba.config.CACHE_DIR = str(forced)
-    return forced
-
-
-ensure_cache_dir()
 
 
 #: Every kernel decorated by :func:`njit_cached` (to tell whether the cache holds them).
@@ -77,8 +43,8 @@ KERNELS: list[Any] = []
 
 
 def njit_cached(func: F) -> F:
-    """``numba.njit(cache=True)`` with a guaranteed writable cache directory."""
-    kernel = njit(cache=True)(func)
+    """:func:`posedyn_cli.jit.njit_cached`, the kernel also listed in :data:`KERNELS`."""
+    kernel = _njit_cached(func)
     KERNELS.append(kernel)
     return kernel
 
@@ -87,12 +53,6 @@ def _kernel_modules() -> None:
     """Import the modules that define the DS kernels (so :data:`KERNELS` is complete)."""
     import posedyn_cli.learning.diffeo  # noqa: F401
     import posedyn_cli.learning.pose_ds_step  # noqa: F401
-
-
-def cache_place() -> str:
-    """Where numba caches the kernels, in words."""
-    forced = numba.config.CACHE_DIR
-    return f"in {forced}" if forced else "beside the package sources or in the user cache"
 
 
 def is_cached(names: tuple[str, ...] | None = None) -> bool:

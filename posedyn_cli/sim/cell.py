@@ -52,7 +52,6 @@ from posedyn_cli.sim.cell_jit import (
     STATE_NON_FINITE,
     STATE_OK,
     STATE_WARNING,
-    contact_wrenches,
     period_readings,
     servo_setpoints,
 )
@@ -195,7 +194,7 @@ class Cell:
         self._pad_lo = float(m.jnt_range[6, 0])
         self._pad_floor = self._pad_lo + 1e-4  # the pad "bottomed out" below this
         self._warnings = np.array([int(w) for w in _INSTABILITY_WARNINGS], dtype=np.int64)
-        self._wr = np.zeros(15)  # noise-free readings, see _wrenches
+        self._wr = np.zeros(15)  # noise-free readings, see _sense
         self._reading = np.zeros(12)  # the sensors' readings of the period, noise included
         self._no_noise = np.zeros(12)
         self._n = config.substeps
@@ -349,12 +348,12 @@ class Cell:
 
     def contact_force(self) -> np.ndarray:
         """Noise-free total force of the mold on the tip in {B}, N."""
-        self._wrenches()
+        self._sense(noisy=False)
         return self._wr[12:15].copy()
 
     def true_wrenches(self) -> tuple[np.ndarray, np.ndarray]:
         """Noise-free S_in and S_out readings (sensor frames, see the module docstring)."""
-        self._wrenches()
+        self._sense(noisy=False)
         return self._wr[0:6].copy(), self._wr[6:12].copy()
 
     # ------------------------------------------------------------------ internals
@@ -402,17 +401,7 @@ class Cell:
             # The arm is position-servoed, so the wrench moves it only through the
             # controllers; its direct effect on the joints is micrometres.
             self._apply_hand(self._hand)
-        con = d.contact  # (its arrays are as long as this period's contact list)
-        v = self._views
-        # one draw of 12 is the same stream as two draws of 6 (S_in, then S_out)
-        noise = self._rng.normal(0.0, 1.0, 12) if self._noisy else self._no_noise
-        code, count = period_readings(
-            d.efc_force, con.efc_address, con.geom1, con.geom2, con.frame, con.pos,
-            self._tip_geom, v.in_xpos, v.in_xmat, v.out_xpos, v.out_xmat, self._hand_wrench,
-            v.handle_xipos, self._hand is not None, v.qpos, v.qvel, v.warnings,
-            self._warnings, self._q_lo, self._q_hi, self._pad_floor, self._noisy, noise,
-            self._sigma12, self._wr, self._reading,
-        )  # fmt: skip
+        code, count = self._sense(self._noisy)
         if code != STATE_OK:
             self._raise_state_error(code)
         if count > 0:
@@ -438,46 +427,35 @@ class Cell:
         self._hand_wrench[:] = w
         d.xfrc_applied[self._handle] = w
 
-    def _wrenches(self) -> int:
-        """The noise-free readings of the present contacts into ``_wr``; the contact count.
+    def _sense(self, noisy: bool) -> tuple[int, int]:
+        """The sensors on the present state: fills ``_wr`` and ``_reading``; returns the
+        :func:`~posedyn_cli.sim.cell_jit.state_code` and the number of tip contacts.
 
-        ``_wr`` holds S_in's wrench (its frame, about its origin: the contacts and, with a
-        hand attached, the hand's wrench at the handle's centre of mass), S_out's (the
-        contacts only) and the total force of the mold on the tip in {B}. A contact's force
-        is MuJoCo's constraint force in the contact frame (elliptic cones:
-        ``efc_force[efc_address:][:3]``, what ``mj_contactForce`` returns).
+        ``_wr`` holds the noise-free readings: S_in's wrench (its frame, about its origin:
+        the contacts and, with a hand attached, the hand's wrench at the handle's centre of
+        mass), S_out's (the contacts only) and the total force of the mold on the tip in
+        {B}. A contact's force is MuJoCo's constraint force in the contact frame (elliptic
+        cones: ``efc_force[efc_address:][:3]``, what ``mj_contactForce`` returns).
+        ``_reading`` is S_in's and S_out's readings with, when ``noisy``, one draw of the
+        sensor noise (12 normal draws: the same stream as two of 6, S_in then S_out).
         """
         d, v = self.data, self._views
-        con = d.contact
-        return int(
-            contact_wrenches(
-                d.efc_force,
-                con.efc_address,
-                con.geom1,
-                con.geom2,
-                con.frame,
-                con.pos,
-                self._tip_geom,
-                v.in_xpos,
-                v.in_xmat,
-                v.out_xpos,
-                v.out_xmat,
-                self._hand_wrench,
-                v.handle_xipos,
-                self._hand is not None,
-                self._wr,
-            )
-        )
+        con = d.contact  # (its arrays are as long as this period's contact list)
+        noise = self._rng.normal(0.0, 1.0, 12) if noisy else self._no_noise
+        code, count = period_readings(
+            d.efc_force, con.efc_address, con.geom1, con.geom2, con.frame, con.pos,
+            self._tip_geom, v.in_xpos, v.in_xmat, v.out_xpos, v.out_xmat, self._hand_wrench,
+            v.handle_xipos, self._hand is not None, v.qpos, v.qvel, v.warnings,
+            self._warnings, self._q_lo, self._q_hi, self._pad_floor, noisy, noise,
+            self._sigma12, self._wr, self._reading,
+        )  # fmt: skip
+        return int(code), int(count)
 
     def _measure(self) -> RobotState:
-        """The state the controllers read, measured now (the end of a period makes it in
-        :meth:`_end_period`, with the same operations in one kernel)."""
-        self._wrenches()
-        w = self._wr[:12]
-        if self._noisy:
-            # one draw of 12 is the same stream as two draws of 6 (S_in, then S_out)
-            w = w + self._rng.normal(0.0, 1.0, 12) * self._sigma12
-        return self._state_from(w)
+        """The state the controllers read, measured now (without the state checks of the
+        end of a period)."""
+        self._sense(self._noisy)
+        return self._state_from(self._reading)
 
     def _state_from(self, reading: np.ndarray) -> RobotState:
         """A :class:`RobotState` of the present pose and the sensor ``reading`` (12,).

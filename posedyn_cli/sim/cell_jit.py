@@ -17,23 +17,12 @@ operations are grouped differently.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, TypeVar
 
 import mujoco
 import numpy as np
-from numba import njit
 
-F = TypeVar("F", bound=Callable[..., Any])
-
-
-def _jit(func: F) -> F:
-    """``njit(cache=True)``, or uncached where no cache directory is writable."""
-    try:
-        return njit(cache=True)(func)
-    except RuntimeError:  # numba found no writable cache locator for this file
-        return njit(func)
+from posedyn_cli.jit import njit_cached
 
 
 @dataclass(frozen=True)
@@ -130,7 +119,7 @@ class SerialChain:
 
 
 # ---------------------------------------------------------------- small quaternion helpers
-@_jit
+@njit_cached
 def _qmul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """``out = a ⊗ b`` (may not alias ``a`` or ``b``)."""
     out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
@@ -139,7 +128,7 @@ def _qmul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
 
 
-@_jit
+@njit_cached
 def _qrot(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
     """``out = R(q) v`` for a unit quaternion ``q`` (may not alias ``v``)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -152,7 +141,7 @@ def _qrot(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
     out[2] = v[2] + w * tz + (x * ty - y * tx)
 
 
-@_jit
+@njit_cached
 def _normalize4(q: np.ndarray) -> None:
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
     if n > 0.0:
@@ -163,7 +152,7 @@ def _normalize4(q: np.ndarray) -> None:
 
 
 # ---------------------------------------------------------------- kinematics
-@_jit
+@njit_cached
 def site_kinematics(
     q: np.ndarray,
     chain: np.ndarray,
@@ -235,7 +224,7 @@ def site_kinematics(
         jac[5, j] += a[2]
 
 
-@_jit
+@njit_cached
 def _pose_error(
     position: np.ndarray,
     quaternion: np.ndarray,
@@ -266,7 +255,7 @@ def _pose_error(
     err[5] = dq[3] / s * angle
 
 
-@_jit
+@njit_cached
 def _solve_spd6(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """``out = a⁻¹ b`` for a symmetric positive definite ``a`` (Cholesky; ``a`` is overwritten)."""
     n = a.shape[0]
@@ -293,7 +282,7 @@ def _solve_spd6(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
         out[i] = s / a[i, i]
 
 
-@_jit
+@njit_cached
 def dls_solve(
     q0: np.ndarray,
     position: np.ndarray,
@@ -352,7 +341,7 @@ def dls_solve(
 
 
 # ---------------------------------------------------------------- servo set-points
-@_jit
+@njit_cached
 def servo_setpoints(
     q_ref: np.ndarray,
     q_target: np.ndarray,
@@ -380,7 +369,7 @@ def servo_setpoints(
 
 
 # ---------------------------------------------------------------- sensor wrenches
-@_jit
+@njit_cached
 def contact_wrenches(
     efc_force: np.ndarray,
     efc_address: np.ndarray,
@@ -483,7 +472,7 @@ STATE_PAD_BOTTOMED = 3
 STATE_JOINT_LIMIT = 10  # + the joint's index
 
 
-@_jit
+@njit_cached
 def state_code(
     qpos: np.ndarray,
     qvel: np.ndarray,
@@ -519,7 +508,7 @@ def state_code(
     return STATE_OK
 
 
-@_jit
+@njit_cached
 def period_readings(
     efc_force: np.ndarray,
     efc_address: np.ndarray,
@@ -591,20 +580,9 @@ def warm_up() -> float:
     )  # fmt: skip
     servo_setpoints(np.zeros(6), np.zeros(6), 0.1, np.ones(6), 0.002, np.empty(6), np.empty((1, 6)))
     # with two or more contacts the fields are strided views, with fewer contiguous (the
-    # two contacts of the first call are not the tip's: geom -1)
-    for ints, frame, point in (
-        (_strided((2, 1), np.int32, -1)[:, 0], _strided((2, 9), float), _strided((2, 3), float)),
-        (np.zeros(0, dtype=np.int32), np.zeros((0, 9)), np.zeros((0, 3))),
-    ):
-        contact_wrenches(
-            np.zeros(0), ints, ints, ints, frame, point, 0, np.zeros(3), np.eye(3).ravel(),
-            np.zeros(3), np.eye(3).ravel(), np.zeros(6), np.zeros(3), True, np.empty(15),
-        )  # fmt: skip
+    # two contacts of the first call are not the tip's: geom -1); the other kernels are
+    # compiled as parts of this one
     warnings = _strided((8, 1), np.int32)[:, 0]
-    state_code(
-        np.zeros(7), np.zeros(7), warnings, np.zeros(1, dtype=np.int64), -np.ones(6), np.ones(6),
-        -1.0,
-    )  # fmt: skip
     for ints, frame, point in (
         (_strided((2, 1), np.int32, -1)[:, 0], _strided((2, 9), float), _strided((2, 3), float)),
         (np.zeros(0, dtype=np.int32), np.zeros((0, 9)), np.zeros((0, 3))),
