@@ -115,6 +115,16 @@ _DMP_V1_STATS: dict[str, tuple[str, float | None]] = {
 }
 
 
+def _require_kind(model: ModelFile, kind: str) -> None:
+    """Raise :class:`DataError` unless ``model`` is of ``kind`` in a version this reads."""
+    readable = MODEL_VERSIONS[kind]
+    if model.kind != kind or model.version not in readable:
+        raise DataError(
+            f"model is {model.kind!r} version {model.version}, expected {kind!r} version "
+            + " or ".join(str(v) for v in readable)
+        )
+
+
 def dmp_stats_v1_to_si(stats: Mapping[str, Any]) -> dict[str, Any]:
     """``model-dmp``/1 statistics (mm, deg) under the version-2 SI keys (m, rad).
 
@@ -171,12 +181,7 @@ def dmp_from_file(model: ModelFile) -> dict[str, Any]:
         If the model is of another kind or version, lacks arrays or settings, holds
         settings of the wrong type, or a force of another length than the demo.
     """
-    readable = MODEL_VERSIONS[DMP_KIND]
-    if model.kind != DMP_KIND or model.version not in readable:
-        raise DataError(
-            f"model is {model.kind!r} version {model.version}, expected {DMP_KIND!r} version "
-            + " or ".join(str(v) for v in readable)
-        )
+    _require_kind(model, DMP_KIND)
     arrays = model.arrays
     required = [k for k, spec in MODEL_DMP_ARRAYS.items() if spec.required]
     missing = [k for k in required if k not in arrays]
@@ -256,12 +261,7 @@ def ds_from_file(model: ModelFile) -> dict[str, Any]:
         If the model is of another kind or version, lacks arrays, or holds settings or
         statistics that are not tables.
     """
-    readable = MODEL_VERSIONS[DS_KIND]
-    if model.kind != DS_KIND or model.version not in readable:
-        raise DataError(
-            f"model is {model.kind!r} version {model.version}, expected {DS_KIND!r} version "
-            + " or ".join(str(v) for v in readable)
-        )
+    _require_kind(model, DS_KIND)
     arrays = model.arrays
     missing = [k for k, spec in MODEL_DS_ARRAYS.items() if spec.required and k not in arrays]
     if missing:

@@ -369,101 +369,6 @@ def servo_setpoints(
 
 
 # ---------------------------------------------------------------- sensor wrenches
-@njit_cached
-def contact_wrenches(
-    efc_force: np.ndarray,
-    efc_address: np.ndarray,
-    geom1: np.ndarray,
-    geom2: np.ndarray,
-    frame: np.ndarray,
-    point: np.ndarray,
-    tip: int,
-    in_xpos: np.ndarray,
-    in_xmat: np.ndarray,
-    out_xpos: np.ndarray,
-    out_xmat: np.ndarray,
-    hand_wrench: np.ndarray,
-    hand_point: np.ndarray,
-    with_hand: bool,
-    out: np.ndarray,
-) -> int:
-    """The mold's forces on the tip and the two sensors' noise-free readings.
-
-    Parameters
-    ----------
-    efc_force : np.ndarray
-        ``MjData.efc_force``; a contact's force in its own frame (normal, two tangents)
-        starts at its ``efc_address`` (elliptic cones; -1: the contact is excluded).
-    efc_address, geom1, geom2, frame, point : np.ndarray
-        The contacts' fields of ``MjData.contact`` (frame (k, 9): rows normal, tangents).
-    tip : int
-        Geom id of the tip: only its contacts count; the force geom1 exerts on geom2 is
-        reversed where the tip is geom1.
-    in_xpos, in_xmat, out_xpos, out_xmat : np.ndarray
-        S_in and S_out site positions (3,) and rotation matrices (9,) in {B}.
-    hand_wrench, hand_point : np.ndarray
-        The hand's ``[f, τ]`` in {B} and the point where the force acts (the handle's
-        centre of mass); counted on S_in only when ``with_hand``.
-    out : np.ndarray
-        (15,) written: S_in's wrench (sensor frame, about its origin), S_out's, and the
-        total contact force in {B}.
-
-    Returns
-    -------
-    int
-        The number of tip contacts.
-    """
-    fx = fy = fz = 0.0
-    tin0 = tin1 = tin2 = 0.0
-    tout0 = tout1 = tout2 = 0.0
-    count = 0
-    for i in range(geom1.shape[0]):
-        if geom1[i] != tip and geom2[i] != tip:
-            continue
-        count += 1
-        adr = efc_address[i]
-        if adr < 0:
-            continue
-        sign = -1.0 if geom1[i] == tip else 1.0
-        l0, l1, l2 = efc_force[adr], efc_force[adr + 1], efc_force[adr + 2]
-        f0 = sign * (frame[i, 0] * l0 + frame[i, 3] * l1 + frame[i, 6] * l2)
-        f1 = sign * (frame[i, 1] * l0 + frame[i, 4] * l1 + frame[i, 7] * l2)
-        f2 = sign * (frame[i, 2] * l0 + frame[i, 5] * l1 + frame[i, 8] * l2)
-        fx += f0
-        fy += f1
-        fz += f2
-        r0, r1, r2 = point[i, 0] - in_xpos[0], point[i, 1] - in_xpos[1], point[i, 2] - in_xpos[2]
-        tin0 += r1 * f2 - r2 * f1
-        tin1 += r2 * f0 - r0 * f2
-        tin2 += r0 * f1 - r1 * f0
-        r0, r1, r2 = point[i, 0] - out_xpos[0], point[i, 1] - out_xpos[1], point[i, 2] - out_xpos[2]
-        tout0 += r1 * f2 - r2 * f1
-        tout1 += r2 * f0 - r0 * f2
-        tout2 += r0 * f1 - r1 * f0
-    gx, gy, gz = fx, fy, fz
-    if with_hand:
-        hx, hy, hz = hand_wrench[0], hand_wrench[1], hand_wrench[2]
-        r0 = hand_point[0] - in_xpos[0]
-        r1 = hand_point[1] - in_xpos[1]
-        r2 = hand_point[2] - in_xpos[2]
-        gx += hx
-        gy += hy
-        gz += hz
-        tin0 += hand_wrench[3] + (r1 * hz - r2 * hy)
-        tin1 += hand_wrench[4] + (r2 * hx - r0 * hz)
-        tin2 += hand_wrench[5] + (r0 * hy - r1 * hx)
-    # Rᵀ v: the sensor frame's axes are the matrix columns
-    for c in range(3):
-        out[c] = in_xmat[c] * gx + in_xmat[3 + c] * gy + in_xmat[6 + c] * gz
-        out[3 + c] = in_xmat[c] * tin0 + in_xmat[3 + c] * tin1 + in_xmat[6 + c] * tin2
-        out[6 + c] = out_xmat[c] * fx + out_xmat[3 + c] * fy + out_xmat[6 + c] * fz
-        out[9 + c] = out_xmat[c] * tout0 + out_xmat[3 + c] * tout1 + out_xmat[6 + c] * tout2
-    out[12] = fx
-    out[13] = fy
-    out[14] = fz
-    return count
-
-
 #: Codes of :func:`state_code`.
 STATE_OK = 0
 STATE_NON_FINITE = 1
@@ -537,19 +442,88 @@ def period_readings(
     wrenches: np.ndarray,
     reading: np.ndarray,
 ) -> tuple[int, int]:
-    """The end of a control period in one call: the wrenches, the state check, the noise.
+    """The sensors of a control period in one call: the wrenches, the state check, the noise.
 
-    Writes ``wrenches`` as :func:`contact_wrenches` and ``reading`` (12,): the two sensors'
-    readings, ``wrenches[:12] + noise * sigma`` when ``noisy`` (``noise`` standard normal
-    draws, S_in's six then S_out's; ``sigma`` their standard deviations), else
-    ``wrenches[:12]`` as they are.
-    Returns the :func:`state_code` and the number of tip contacts. The arguments are those
-    of :func:`contact_wrenches` and :func:`state_code`.
+    Parameters
+    ----------
+    efc_force : np.ndarray
+        ``MjData.efc_force``; a contact's force in its own frame (normal, two tangents)
+        starts at its ``efc_address`` (elliptic cones; -1: the contact is excluded).
+    efc_address, geom1, geom2, frame, point : np.ndarray
+        The contacts' fields of ``MjData.contact`` (frame (k, 9): rows normal, tangents).
+    tip : int
+        Geom id of the tip: only its contacts count; the force geom1 exerts on geom2 is
+        reversed where the tip is geom1.
+    in_xpos, in_xmat, out_xpos, out_xmat : np.ndarray
+        S_in and S_out site positions (3,) and rotation matrices (9,) in {B}.
+    hand_wrench, hand_point : np.ndarray
+        The hand's ``[f, τ]`` in {B} and the point where the force acts (the handle's
+        centre of mass); counted on S_in only when ``with_hand``.
+    qpos, qvel, warning_number, instability, q_lo, q_hi, pad_floor
+        The state checked, as :func:`state_code` takes them.
+    noisy : bool
+        Whether the readings carry noise: ``noise`` (12 standard normal draws, S_in's six
+        then S_out's) times ``sigma`` (their standard deviations).
+    wrenches : np.ndarray
+        (15,) written: S_in's noise-free wrench (sensor frame, about its origin), S_out's,
+        and the total contact force in {B}.
+    reading : np.ndarray
+        (12,) written: the two sensors' readings, ``wrenches[:12] + noise * sigma`` when
+        ``noisy``, else ``wrenches[:12]`` as they are.
+
+    Returns
+    -------
+    tuple of int
+        The :func:`state_code` and the number of tip contacts.
     """
-    count = contact_wrenches(
-        efc_force, efc_address, geom1, geom2, frame, point, tip, in_xpos, in_xmat, out_xpos,
-        out_xmat, hand_wrench, hand_point, with_hand, wrenches,
-    )  # fmt: skip
+    fx = fy = fz = 0.0
+    tin0 = tin1 = tin2 = 0.0
+    tout0 = tout1 = tout2 = 0.0
+    count = 0
+    for i in range(geom1.shape[0]):
+        if geom1[i] != tip and geom2[i] != tip:
+            continue
+        count += 1
+        adr = efc_address[i]
+        if adr < 0:
+            continue
+        sign = -1.0 if geom1[i] == tip else 1.0
+        l0, l1, l2 = efc_force[adr], efc_force[adr + 1], efc_force[adr + 2]
+        f0 = sign * (frame[i, 0] * l0 + frame[i, 3] * l1 + frame[i, 6] * l2)
+        f1 = sign * (frame[i, 1] * l0 + frame[i, 4] * l1 + frame[i, 7] * l2)
+        f2 = sign * (frame[i, 2] * l0 + frame[i, 5] * l1 + frame[i, 8] * l2)
+        fx += f0
+        fy += f1
+        fz += f2
+        r0, r1, r2 = point[i, 0] - in_xpos[0], point[i, 1] - in_xpos[1], point[i, 2] - in_xpos[2]
+        tin0 += r1 * f2 - r2 * f1
+        tin1 += r2 * f0 - r0 * f2
+        tin2 += r0 * f1 - r1 * f0
+        r0, r1, r2 = point[i, 0] - out_xpos[0], point[i, 1] - out_xpos[1], point[i, 2] - out_xpos[2]
+        tout0 += r1 * f2 - r2 * f1
+        tout1 += r2 * f0 - r0 * f2
+        tout2 += r0 * f1 - r1 * f0
+    gx, gy, gz = fx, fy, fz
+    if with_hand:
+        hx, hy, hz = hand_wrench[0], hand_wrench[1], hand_wrench[2]
+        r0 = hand_point[0] - in_xpos[0]
+        r1 = hand_point[1] - in_xpos[1]
+        r2 = hand_point[2] - in_xpos[2]
+        gx += hx
+        gy += hy
+        gz += hz
+        tin0 += hand_wrench[3] + (r1 * hz - r2 * hy)
+        tin1 += hand_wrench[4] + (r2 * hx - r0 * hz)
+        tin2 += hand_wrench[5] + (r0 * hy - r1 * hx)
+    # Rᵀ v: the sensor frame's axes are the matrix columns
+    for c in range(3):
+        wrenches[c] = in_xmat[c] * gx + in_xmat[3 + c] * gy + in_xmat[6 + c] * gz
+        wrenches[3 + c] = in_xmat[c] * tin0 + in_xmat[3 + c] * tin1 + in_xmat[6 + c] * tin2
+        wrenches[6 + c] = out_xmat[c] * fx + out_xmat[3 + c] * fy + out_xmat[6 + c] * fz
+        wrenches[9 + c] = out_xmat[c] * tout0 + out_xmat[3 + c] * tout1 + out_xmat[6 + c] * tout2
+    wrenches[12] = fx
+    wrenches[13] = fy
+    wrenches[14] = fz
     code = state_code(qpos, qvel, warning_number, instability, q_lo, q_hi, pad_floor)
     for i in range(12):
         reading[i] = wrenches[i] + noise[i] * sigma[i] if noisy else wrenches[i]
@@ -580,8 +554,8 @@ def warm_up() -> float:
     )  # fmt: skip
     servo_setpoints(np.zeros(6), np.zeros(6), 0.1, np.ones(6), 0.002, np.empty(6), np.empty((1, 6)))
     # with two or more contacts the fields are strided views, with fewer contiguous (the
-    # two contacts of the first call are not the tip's: geom -1); the other kernels are
-    # compiled as parts of this one
+    # two contacts of the first call are not the tip's: geom -1); state_code is compiled as
+    # a part of this one
     warnings = _strided((8, 1), np.int32)[:, 0]
     for ints, frame, point in (
         (_strided((2, 1), np.int32, -1)[:, 0], _strided((2, 9), float), _strided((2, 3), float)),
