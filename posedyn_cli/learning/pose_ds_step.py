@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from posedyn_cli.geometry.quaternion_jit import qmul
 from posedyn_cli.learning.diffeo import forward_point, inverse_point
 from posedyn_cli.learning.diffeo_jit import njit_cached
 
@@ -27,19 +28,6 @@ OUT_XA = slice(14, 17)
 OUT_QA = slice(17, 21)
 OUT_CAPPED = 21
 OUT_SIZE = 22
-
-
-@njit_cached
-def qmul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """Hamilton product ``a ⊗ b`` into ``out``."""
-    w = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
-    x = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
-    y = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
-    z = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
-    out[0] = w
-    out[1] = x
-    out[2] = y
-    out[3] = z
 
 
 @njit_cached

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from posedyn_cli.geometry.quaternion_jit import qmul
 from posedyn_cli.jit import njit_cached
 
 
@@ -120,15 +121,6 @@ class SerialChain:
 
 # ---------------------------------------------------------------- small quaternion helpers
 @njit_cached
-def _qmul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """``out = a ⊗ b`` (may not alias ``a`` or ``b``)."""
-    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
-    out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
-    out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
-    out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
-
-
-@njit_cached
 def _qrot(q: np.ndarray, v: np.ndarray, out: np.ndarray) -> None:
     """``out = R(q) v`` for a unit quaternion ``q`` (may not alias ``v``)."""
     w, x, y, z = q[0], q[1], q[2], q[3]
@@ -181,7 +173,7 @@ def site_kinematics(
     for i in range(n):
         _qrot(quat, body_pos[i], tmp3)
         pos += tmp3
-        _qmul(quat, body_quat[i], tmp4)
+        qmul(quat, body_quat[i], tmp4)
         quat[:] = tmp4
         _normalize4(quat)
         j = int(chain[i, 14])
@@ -197,7 +189,7 @@ def site_kinematics(
             loc[1] = s * axis[i, 0] / an
             loc[2] = s * axis[i, 1] / an
             loc[3] = s * axis[i, 2] / an
-            _qmul(quat, loc, tmp4)
+            qmul(quat, loc, tmp4)
             quat[:] = tmp4
             _normalize4(quat)
             # rotation about the anchor, not the body origin
@@ -205,7 +197,7 @@ def site_kinematics(
             pos[:] = anchor_w - tmp3
     _qrot(quat, site_pos, tmp3)
     site_xpos[:] = pos + tmp3
-    _qmul(quat, site_quat, site_xquat)
+    qmul(quat, site_quat, site_xquat)
     _normalize4(site_xquat)
     jac[:, :] = 0.0
     for i in range(n):
@@ -242,7 +234,7 @@ def _pose_error(
     inv[2] = -site_xquat[2]
     inv[3] = -site_xquat[3]
     dq = np.empty(4)
-    _qmul(quaternion, inv, dq)
+    qmul(quaternion, inv, dq)
     s = math.sqrt(dq[1] * dq[1] + dq[2] * dq[2] + dq[3] * dq[3])
     if s < 1e-15:
         err[3] = err[4] = err[5] = 0.0
