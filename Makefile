@@ -6,13 +6,17 @@
 #               when make demo's runs exist, both chains side by side (build/paper-vs-demo.md)
 #   make test   set up the environment if needed, run ruff, the test suite and the golden
 #               check on reduced chains (build/ci and build/ci/paper, $(CI_REPEATS) repeats)
+#   make lock   re-resolve requirements/lock.txt (exact versions with hashes) to the newest
+#               versions pyproject.toml and requirements/pins.in allow
+#   make test-latest  the suite and both golden checks in a scratch venv of the newest
+#               allowed versions (build/latest), then the drift table against the lock
 #   make mutate mutation testing of the core modules (mutmut, group by group, fast unit
 #               tests only; build/mutate/), then print the score per module
 # Stage targets depend on their input files and on the code that makes them, so a second
 # `make demo` redoes nothing that is up to date and any change of the code redoes the chain.
 
 PYTHON   ?= python3
-VENV     := .venv
+VENV     ?= .venv
 PY       := $(VENV)/bin/python
 POSEDYN  := $(VENV)/bin/posedyn
 STAMP    := $(VENV)/.installed
@@ -38,7 +42,8 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 
 .PHONY: demo paper test test-fast lint typecheck warm known-mutants mutate venv mold plans \
-        runs golden-check golden-compare golden-update paper-golden-update clean realistic
+        runs golden-check golden-compare golden-update paper-golden-update clean realistic \
+        lock test-latest
 
 # The code that makes the artefacts: a content hash of the package sources and of
 # pyproject.toml names a stamp file in $(BUILD), and the first stage depends on it (the
@@ -56,11 +61,37 @@ $(CODE_STAMP):
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -e '.[test,sweep]'
+# The environment is the lock's, exactly: every package (pip and the build backend too) at
+# the version and with the hashes of requirements/lock.txt, installed without dependency
+# resolution; then posedyn itself, editable, built without isolation from the locked
+# setuptools; then a check that nothing else got in (docs/environment.md). A changed lock
+# or pyproject.toml makes the venv anew, so no package of an older lock lingers.
+LOCK        := requirements/lock.txt
+LOCK_INPUTS := pyproject.toml requirements/tools.in requirements/pins.in
+LOCK_EXTRAS := --extra test --extra sweep --extra mutate
+
+$(STAMP): pyproject.toml $(LOCK)
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else \
+	  "posedyn needs Python >= 3.11 (MuJoCo 4 does); this is " + sys.version.split()[0] + \
+	  ": make PYTHON=python3.11 ...")'
+	$(PYTHON) -m venv --clear $(VENV)
+	$(PY) -m pip install --quiet --no-deps --require-hashes -r $(LOCK)
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(PY) scripts/check_env.py $(LOCK)
 	touch $@
+
+# Re-resolve the lock with uv (itself installed from requirements/lock-tool.txt, hashed):
+# the newest versions pyproject.toml and requirements/pins.in allow, for Python 3.11 and
+# later on every platform, one version of each package for all of them where one fits.
+# LOCK_ARGS= (empty) keeps the present pins where they still fit.
+LOCK_TOOL := build/lock-tool
+LOCK_ARGS ?= --upgrade
+lock:
+	$(PYTHON) -m venv $(LOCK_TOOL)
+	$(LOCK_TOOL)/bin/pip install --quiet --require-hashes -r requirements/lock-tool.txt
+	$(LOCK_TOOL)/bin/uv pip compile $(LOCK_INPUTS) $(LOCK_EXTRAS) $(LOCK_ARGS) \
+	  --generate-hashes --universal --fork-strategy fewest --python-version 3.11 \
+	  --custom-compile-command "make lock" --quiet -o $(LOCK)
 
 # The numba kernels of the cell (IK, sensor wrenches, state checks) and of the controllers
 # (tip wrenches, commanded pose), before the first stage that simulates.
@@ -188,14 +219,39 @@ known-mutants: $(STAMP)
 	$(PY) scripts/known_mutants.py
 
 # The reduced chain (CI_REPEATS repeats in build/ci) checked against the golden metrics.
+CI_BUILD ?= build/ci
 golden-check: $(STAMP)
-	$(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=build/ci REPEATS=$(CI_REPEATS) \
+	$(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=$(CI_BUILD) REPEATS=$(CI_REPEATS) \
 	  golden-compare
-	$(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=build/ci/paper PIPELINE=$(PAPER_PIPELINE) \
-	  PLANNERS="$(PAPER_PLANNERS)" GOLDEN=$(PAPER_GOLDEN) REPEATS=$(CI_REPEATS) golden-compare
+	$(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=$(CI_BUILD)/paper \
+	  PIPELINE=$(PAPER_PIPELINE) PLANNERS="$(PAPER_PLANNERS)" GOLDEN=$(PAPER_GOLDEN) \
+	  REPEATS=$(CI_REPEATS) golden-compare
 
 golden-compare: $(RUN_STAMPS)
 	$(POSEDYN) compare $(RUN_DIRS) -o $(BUILD)/golden-check.md --golden $(GOLDEN)
+
+# The newest versions pyproject.toml allows (LATEST_PINS narrows one, e.g.
+# LATEST_PINS='mujoco==4.2.0'), in a scratch venv: the suite and both golden checks, each
+# run to its end whatever the other gave, then the drift of every golden metric from the
+# locked environment's value (build/latest/drift.md). Not part of make test: it is what to
+# run before moving the lock (docs/environment.md).
+LATEST      := build/latest
+LATEST_VENV := $(LATEST)/venv
+LATEST_PINS ?=
+test-latest:
+	$(PYTHON) -m venv --clear $(LATEST_VENV)
+	$(LATEST_VENV)/bin/pip install --quiet --upgrade pip
+	$(LATEST_VENV)/bin/pip install --quiet --upgrade -e '.[test,sweep]' $(LATEST_PINS)
+	touch $(LATEST_VENV)/.installed
+	rm -rf $(LATEST)/ci
+	status=0; \
+	POSEDYN_UNLOCKED=1 $(LATEST_VENV)/bin/python -m pytest -q -p no:cacheprovider \
+	  > $(LATEST)/pytest.log 2>&1 || status=1; tail -n 3 $(LATEST)/pytest.log; \
+	$(MAKE) --no-print-directory VENV=$(LATEST_VENV) CI_BUILD=$(LATEST)/ci golden-check \
+	  > $(LATEST)/golden.log 2>&1 || status=1; \
+	$(LATEST_VENV)/bin/python scripts/drift_table.py --lock $(LOCK) -o $(LATEST)/drift.md \
+	  $(GOLDEN)=$(LATEST)/ci $(PAPER_GOLDEN)=$(LATEST)/ci/paper || status=1; \
+	cat $(LATEST)/drift.md; exit $$status
 
 # After an intended change of behaviour: rerun the full chain and rewrite the golden file.
 golden-update: $(BUILD)/comparison.md
@@ -214,17 +270,11 @@ realistic: $(STAMP)
 	@cat build/realistic/comparison.md
 
 # ---------------------------------------------------------------- mutation testing
-MUTATE_STAMP := $(VENV)/.mutate-installed
-
-$(MUTATE_STAMP): $(STAMP)
-	$(PY) -m pip install --quiet -e '.[test,mutate]'
-	touch $@
-
 # MUTATE_GROUPS: a subset of [tool.posedyn-mutate.groups] (default all); MUTATE_ARGS=--keep
 # reuses earlier results for unchanged functions.
 MUTATE_GROUPS ?=
 MUTATE_ARGS ?=
-mutate: $(MUTATE_STAMP)
+mutate: $(STAMP)
 	$(PY) scripts/mutate.py $(MUTATE_ARGS) $(MUTATE_GROUPS)
 	$(PY) scripts/mutation_score.py
 

@@ -18,10 +18,7 @@ from typing import Any, TypeVar
 
 from posedyn_cli.errors import ConfigError
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+import tomllib
 
 T = TypeVar("T")
 

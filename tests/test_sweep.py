@@ -30,10 +30,7 @@ from posedyn_cli.stages.sweep import (
     variant_text,
 )
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+import tomllib
 
 REPO = Path(__file__).resolve().parents[1]
 PIPELINE = REPO / "pipelines" / "layup.toml"

@@ -32,10 +32,7 @@ from typing import Any
 from posedyn_cli.errors import DataError
 from posedyn_cli.io.atomic import atomic_path
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+import tomllib
 
 GOLDEN_SCHEMA = "golden-metrics/2"
 _NUMBER = re.compile(r"(?<![A-Za-z_])[-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?")

@@ -66,10 +66,7 @@ from posedyn_cli.stages.reproduce import (
 from posedyn_cli.stages.reproduce_config import load_reproduce_settings
 from posedyn_cli.stages.reproduce_run import RunRequest, load_run_planner
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+import tomllib
 
 SWEEP_FILE = "sweep.json"
 SWEEP_SCHEMA = "posedyn-sweep/1"
