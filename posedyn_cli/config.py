@@ -10,15 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
+import tomllib
 import types
 import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
 from posedyn_cli.errors import ConfigError
-
-import tomllib
 
 T = TypeVar("T")
 

@@ -7,10 +7,9 @@ paths (``[mold] stl``) are made absolute, so the written file may live anywhere.
 from __future__ import annotations
 
 import copy
+import tomllib
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 from posedyn_cli.io.toml_write import dumps
 

@@ -6,11 +6,11 @@ from __future__ import annotations
 import importlib.metadata
 import math
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
-import tomllib
 from click.testing import CliRunner
 from run_dir_fakes import make_run_dir, run_frame, straight_demo
 from test_dmp import synthetic_demo

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import os
 import signal
-import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -29,8 +29,6 @@ from posedyn_cli.stages.sweep import (
     run_sweep,
     variant_text,
 )
-
-import tomllib
 
 REPO = Path(__file__).resolve().parents[1]
 PIPELINE = REPO / "pipelines" / "layup.toml"

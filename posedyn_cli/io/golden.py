@@ -6,6 +6,8 @@ Format (values in the report units of ``compare``: mm, deg, N, %, s)::
     schema = "golden-metrics/2"
     pipeline_sha256 = "…"          # of the runs it was made from; a mismatch fails the check
     k = 4.0                        # tolerance factor (see Expectation.tolerance)
+    environment = { mujoco = "4.1.0", … }   # of the runs it was made from; a check in
+                                   # another environment names what differs
 
     [[rows]]
     planner = "dmp"
@@ -23,7 +25,7 @@ from __future__ import annotations
 
 import math
 import re
-import sys
+import tomllib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,8 +33,6 @@ from typing import Any
 
 from posedyn_cli.errors import DataError
 from posedyn_cli.io.atomic import atomic_path
-
-import tomllib
 
 GOLDEN_SCHEMA = "golden-metrics/2"
 _NUMBER = re.compile(r"(?<![A-Za-z_])[-+]?\d+(?:\.\d*)?(?:[eE][-+]?\d+)?")
@@ -187,6 +187,12 @@ def read_golden(path: str | Path, known_metrics: Iterable[str]) -> GoldenFile:
         )
     if "k" in meta and not _number(meta["k"], "meta.k", path) > 0:
         raise DataError(f"meta.k must be > 0, got {meta['k']!r}", path)
+    env = meta.get("environment", {})
+    if not (isinstance(env, dict) and all(isinstance(v, str) for v in env.values())):
+        raise DataError(
+            f"meta.environment must be a table of strings (library versions, CPU), got {env!r}",
+            path,
+        )
     unknown = sorted(set(doc) - {"meta", "rows"})
     if unknown:
         raise DataError(f"unknown table [{unknown[0]}] (expected [meta] and [[rows]])", path)
@@ -260,7 +266,8 @@ def write_golden(
     rows : sequence of GoldenRow
         The expectations.
     meta : dict
-        Scalar entries of ``[meta]`` (``schema`` is set here).
+        Entries of ``[meta]`` (``schema`` is set here): strings, bools, numbers, and
+        dicts of strings (written as inline tables, e.g. ``environment``).
     header : sequence of str
         Comment lines written at the top.
     """
@@ -275,8 +282,13 @@ def write_golden(
             lines.append(f"{k} = {'true' if v else 'false'}")
         elif isinstance(v, int | float):
             lines.append(f"{k} = {v!r}")
+        elif isinstance(v, dict) and all(isinstance(x, str) for x in v.values()):
+            items = ", ".join(f"{name} = {_toml_str(x)}" for name, x in v.items())
+            lines.append(f"{k} = {{ {items} }}")
         else:
-            raise ValueError(f"meta value {k!r} must be a string, bool or number")
+            raise ValueError(
+                f"meta value {k!r} must be a string, bool, number or a table of strings"
+            )
     for r in rows:
         lines += [
             "",

@@ -198,6 +198,9 @@ class RunInfo:
     code_sha256 : str or None
         Content hash of the posedyn package that made the run
         (:func:`posedyn_cli.io.provenance.package_sha256`).
+    environment : dict of str to str
+        Library versions, BLAS kernel and CPU the run was made with
+        (:func:`posedyn_cli.io.provenance.environment`).
     extra : dict
         Further JSON-serialisable facts (variations drawn from the seed, versions, …).
     """
@@ -216,6 +219,7 @@ class RunInfo:
     control_period: float | None = None
     command: str | None = None
     code_sha256: str | None = None
+    environment: dict[str, str] = field(default_factory=dict)
     extra: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:

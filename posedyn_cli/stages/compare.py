@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime as _dt
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -36,7 +37,7 @@ from posedyn_cli.io.golden import (
     write_golden,
 )
 from posedyn_cli.io.outputs import check_output_file
-from posedyn_cli.io.provenance import package_sha256
+from posedyn_cli.io.provenance import environment_differences, package_sha256
 from posedyn_cli.io.run_dir import METRICS_FILE, RUN_DIR_FILES, RunDir, read_run_dir
 
 
@@ -475,6 +476,7 @@ class GoldenReport:
     new_abort_reasons: list[tuple[str, str, str]] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    environment: list[str] = field(default_factory=list)
 
     @property
     def failures(self) -> list[GoldenCheck]:
@@ -503,6 +505,11 @@ class GoldenReport:
             ABORT_TIME_KEY: "abort time (s)",
         }
         out = [f"golden check against {self.path}:"]
+        if self.environment:
+            out.append(
+                "  environment differs from the golden file's (figures may move with it; "
+                "docs/environment.md): " + ", ".join(self.environment)
+            )
         out += [f"  note: {n}" for n in self.notes]
         out += [f"  FAIL {p}" for p in self.problems]
         for c in self.failures:
@@ -940,6 +947,31 @@ def golden_rows(rows: Sequence[Row]) -> list[GoldenRow]:
     return out
 
 
+def run_environment_differences(golden: GoldenFile, runs: Sequence[RunDir]) -> list[str]:
+    """What differs between the golden file's environment and the runs' (one item each).
+
+    Each item is ``"key value (golden value)"``; runs made in more than one environment
+    are compared one environment at a time, each item naming the runs' share. A golden
+    file or runs without a recorded environment give one item saying so.
+    """
+    recorded = golden.meta.get("environment")
+    if not recorded:
+        return ["the golden file records no environment (regenerate it to record one)"]
+    groups: dict[tuple[tuple[str, str], ...], int] = {}
+    for r in runs:
+        env = r.metrics.get("environment") or {}
+        key = tuple(sorted((str(k), str(v)) for k, v in env.items()))
+        groups[key] = groups.get(key, 0) + 1
+    out: list[str] = []
+    for key, count in groups.items():
+        if not key:
+            out.append(f"{count} of {len(runs)} run(s) record no environment")
+            continue
+        share = "" if count == len(runs) else f" [{count} of {len(runs)} runs]"
+        out += [d + share for d in environment_differences(recorded, dict(key), "golden")]
+    return out
+
+
 def check_golden(
     rows: Sequence[Row],
     golden: GoldenFile,
@@ -966,7 +998,7 @@ def check_golden(
     allow_code_change : bool
         Runs made by other code than the installed package are a note, not a failure.
     """
-    report = GoldenReport(path=golden.path)
+    report = GoldenReport(path=golden.path, environment=run_environment_differences(golden, runs))
     gsha = golden.meta.get("pipeline_sha256")
     psha = runs[0].pipeline_sha256
     if gsha and gsha != psha:
@@ -1101,6 +1133,18 @@ def _check_outputs(
         given.append((option, Path(path)))
 
 
+def _golden_environment(runs: Sequence[RunDir]) -> dict[str, dict[str, str]]:
+    """``{"environment": ...}`` of the runs for a golden file's meta, if all runs agree."""
+    envs = {json.dumps(r.metrics.get("environment") or {}, sort_keys=True) for r in runs}
+    if len(envs) != 1:
+        raise DataError(
+            'the runs were made in different environments (metrics.json "environment"): '
+            "a golden file is made from runs of one environment"
+        )
+    env = json.loads(envs.pop())
+    return {"environment": {str(k): str(v) for k, v in env.items()}} if env else {}
+
+
 def compare_runs(
     run_dirs: Sequence[str | Path],
     output: str | Path,
@@ -1206,7 +1250,7 @@ def compare_runs(
             allow_code_change=allow_code_change,
         )
     if write_golden_to is not None:
-        stamp = _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         result.golden_written = write_golden(
             write_golden_to,
             golden_rows(rows),
@@ -1215,6 +1259,7 @@ def compare_runs(
                 "pipeline_sha256": runs[0].pipeline_sha256,
                 "generated_utc": stamp,
                 "k": float(k),
+                **_golden_environment(runs),
             },
             header=(
                 "Golden metrics checked by `posedyn compare RUN_DIR... --golden <this file>`.",

@@ -348,7 +348,7 @@ def record_demo2(
 
     def ref_at(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         u = min(max(t, 0.0), duration)
-        i = int(min(np.searchsorted(rt, u, side="right") - 1, len(rt) - 2))
+        i = min(int(np.searchsorted(rt, u, side="right")) - 1, len(rt) - 2)
         a = (u - rt[i]) / (rt[i + 1] - rt[i])
         p = (1 - a) * rp[i] + a * rp[i + 1]
         q = _nlerp(rq[i], rq[i + 1], a)

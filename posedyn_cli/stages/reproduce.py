@@ -39,7 +39,7 @@ from posedyn_cli.geometry.mold import MoldConfig
 from posedyn_cli.geometry.rigid import RigidTransform
 from posedyn_cli.io.atomic import atomic_path, staged_directory
 from posedyn_cli.io.outputs import check_output_run_dir, holds_aborted_run
-from posedyn_cli.io.provenance import package_sha256
+from posedyn_cli.io.provenance import environment, package_sha256
 from posedyn_cli.io.run_dir import RunInfo, file_sha256, write_run_dir
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.learning.settings import PLANNERS
@@ -164,6 +164,7 @@ def _write(out: Path, request: RunRequest, outcome: RunOutcome, command: str | N
         control_period=outcome.metrics.get("control_period_s"),
         command=command,
         code_sha256=package_sha256(),
+        environment=environment(),
         extra={"end_state": outcome.end_state, **_jsonable(outcome.extra)},
     )
     name = f"{outcome.planner_name} / {request.scenario} / seed {request.seed}"

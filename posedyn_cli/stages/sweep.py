@@ -38,8 +38,8 @@ import itertools
 import json
 import math
 import os
-import sys
 import time
+import tomllib
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
@@ -65,8 +65,6 @@ from posedyn_cli.stages.reproduce import (
 )
 from posedyn_cli.stages.reproduce_config import load_reproduce_settings
 from posedyn_cli.stages.reproduce_run import RunRequest, load_run_planner
-
-import tomllib
 
 SWEEP_FILE = "sweep.json"
 SWEEP_SCHEMA = "posedyn-sweep/1"
