@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from posedyn_cli.io.provenance import environment as provenance_environment
 from posedyn_cli.io.provenance import package_sha256
 from posedyn_cli.io.run_dir import (
     RUN_COLUMNS,
@@ -85,10 +86,12 @@ def make_run_dir(
     pipeline_sha256: str = PIPELINE_SHA,
     wall_time_s: float = 0.1,
     code_sha256: str | None = None,
+    environment: Mapping[str, str] | None = None,
 ) -> Path:
     """Write a fake run directory; ``overrides`` replace entries of the computed metrics.
 
-    The run records the installed package's code hash unless ``code_sha256`` is given.
+    The run records the installed package's code hash unless ``code_sha256`` is given, and
+    this process's environment unless ``environment`` is given.
     """
     df, demo = simple_run()
     events = [Event(0.0, "transition", int(Subtask.REACH), int(Subtask.EXECUTE), "|f_z| >= 3 N")]
@@ -107,6 +110,7 @@ def make_run_dir(
         abort_reason=abort_reason,
         wall_time_s=wall_time_s,
         code_sha256=code_sha256 or package_sha256(),
+        environment=dict(provenance_environment() if environment is None else environment),
     )
     return write_run_dir(
         path, df, events, metrics, info, rrd_writer=lambda p: write_run_rrd(p, df, ev, demo=demo)

@@ -13,6 +13,7 @@ from run_dir_fakes import make_run_dir
 
 from posedyn_cli.cli import cli
 from posedyn_cli.io.golden import read_golden
+from posedyn_cli.io.provenance import environment
 from posedyn_cli.stages.compare import GOLDEN_KEYS
 
 
@@ -371,6 +372,73 @@ def test_golden_refuses_stale_runs_and_another_pipeline(
         "--allow-pipeline-change",
     )
     assert res.exit_code == 0, res.output
+
+
+def test_golden_records_its_environment_and_names_what_differs(
+    runs: dict[str, list[Path]], tmp_path: Path
+) -> None:
+    golden = tmp_path / "g.toml"
+    dirs = [str(p) for p in runs["ds"]]
+    res = invoke("compare", *dirs, "-o", str(tmp_path / "c.md"), "--write-golden", str(golden))
+    assert res.exit_code == 0, res.output
+    here = environment()
+    assert read_golden(golden, GOLDEN_KEYS).meta["environment"] == here
+    res = invoke("compare", *dirs, "-o", str(tmp_path / "c.md"), "--golden", str(golden))
+    assert res.exit_code == 0 and "environment differs" not in res.output, res.output
+    # the same figures from another engine: passes, and says which versions differ
+    moved = {**here, "mujoco": "9.9.9", "cpu": "Another CPU"}
+    other = [
+        str(
+            make_run_dir(
+                tmp_path / f"env-{i}",
+                "ds",
+                "nominal",
+                seed=i,
+                overrides={"force_rmse_n": 0.4 + 0.1 * i, "position_rmse_m": 0.0010 + 0.0002 * i},
+                environment=moved,
+            )
+        )
+        for i in range(3)
+    ]
+    res = invoke("compare", *other, "-o", str(tmp_path / "c.md"), "--golden", str(golden))
+    assert res.exit_code == 0, res.output
+    line = next(x for x in res.output.splitlines() if "environment differs" in x)
+    assert f"mujoco 9.9.9 (golden {here['mujoco']})" in line
+    assert f"cpu Another CPU (golden {here['cpu']})" in line and "numpy" not in line
+    # and before the first FAIL line when the figures move as well
+    worse = [
+        str(
+            make_run_dir(
+                tmp_path / f"env-bad-{i}",
+                "ds",
+                "nominal",
+                seed=i,
+                overrides={"force_rmse_n": 1.6 + 0.1 * i, "position_rmse_m": 0.0010 + 0.0002 * i},
+                environment=moved,
+            )
+        )
+        for i in range(3)
+    ]
+    res = invoke("compare", *worse, "-o", str(tmp_path / "c.md"), "--golden", str(golden))
+    assert res.exit_code == 1
+    lines = res.output.splitlines()
+    first_fail = next(i for i, x in enumerate(lines) if "FAIL" in x)
+    env_line = next(i for i, x in enumerate(lines) if "environment differs" in x)
+    assert env_line < first_fail and "mujoco 9.9.9" in lines[env_line]
+    # a golden file without an environment says so
+    bare = tmp_path / "bare.toml"
+    bare.write_text(
+        "\n".join(x for x in golden.read_text().splitlines() if not x.startswith("environment"))
+    )
+    res = invoke("compare", *dirs, "-o", str(tmp_path / "c.md"), "--golden", str(bare))
+    assert res.exit_code == 0 and "records no environment" in res.output, res.output
+    # runs of two environments make no golden file
+    res = invoke(
+        "compare", dirs[0], other[1], "-o", str(tmp_path / "c2.md"), "--write-golden",
+        str(tmp_path / "mixed.toml"),
+    )  # fmt: skip
+    assert res.exit_code == 1 and "different environments" in res.output, res.output
+    assert not (tmp_path / "mixed.toml").exists()
 
 
 def test_golden_file_errors(runs: dict[str, list[Path]], tmp_path: Path) -> None:

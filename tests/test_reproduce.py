@@ -12,6 +12,8 @@ import json
 import math
 from pathlib import Path
 
+import mujoco
+import numpy as np
 import pandas as pd
 import pytest
 from click.testing import CliRunner
@@ -87,6 +89,11 @@ def test_ds_nominal_meets_the_targets_and_writes_the_run_dir(data, tmp_path) -> 
     assert math.degrees(m["orientation_rmse_rad"]) <= 0.5
     assert m["force_rmse_n"] <= 0.5
     assert m["completed"] and m["end_state"] == "done"
+    # the run names the environment its numbers came from
+    env = m["environment"]
+    assert env["mujoco"] == mujoco.__version__ and env["numpy"] == np.__version__
+    assert {"python", "scipy", "numba", "llvmlite", "pandas", "pyarrow"} <= set(env)
+    assert {"movement_primitives", "openblas", "cpu", "numba_cpu"} <= set(env)
     # timing is machine-dependent (benchmarks/ measure it): here only that it is recorded
     assert m["real_time_factor"] == pytest.approx(m["duration_s"] / m["wall_time_s"])
     assert math.isfinite(m["real_time_factor"]) and m["real_time_factor"] > 0.0
