@@ -15,6 +15,13 @@ The force/torque sensors at ``s_in`` and ``s_out`` read
 the wrench between those bodies and their parents. Only the tip collides, and only with the
 mold ``hfield`` (a concave mesh would collide as its convex hull).
 
+Every engine setting the contact depends on is written out (:data:`SOLVER_OPTIONS`,
+:data:`CONTACT_ATTRIBUTES`), each at the value MuJoCo 4.1.0 defaults to, so that a release
+that moves a default does not move the cell. What no attribute fixes is how many contact
+points MuJoCo makes where the tip sphere touches the height field: 4.2.0 makes fewer than
+4.1.0 on the same surface, and with the soft contact each point adds stiffness and friction
+(docs/environment.md measures it; the lock pins the engine for that reason).
+
 Joint servos are position actuators (PD with velocity feed-forward, see
 :func:`build_mjcf`); gravity
 compensation is routed through the actuators (``actuatorgravcomp``), so it counts against
@@ -98,11 +105,48 @@ def _link_xml(i: int, inner: str) -> str:
     )
 
 
+#: ``<option>`` attributes besides timestep and gravity: the integrator, the friction cone,
+#: the constraint solver and its tolerances, the collision iterations and how two geoms'
+#: parameters mix (``solmix``: the average of solref/solimp; ``fricmix``: the larger
+#: friction). All are MuJoCo 4.1.0's defaults but the integrator and the cone.
+SOLVER_OPTIONS = {
+    "integrator": "implicitfast",
+    "cone": "elliptic",
+    "impratio": "1",
+    "solver": "Newton",
+    "jacobian": "auto",
+    "iterations": "100",
+    "tolerance": "1e-08",
+    "ls_iterations": "50",
+    "ls_tolerance": "0.01",
+    "noslip_iterations": "0",
+    "noslip_tolerance": "1e-06",
+    "ccd_iterations": "35",
+    "ccd_tolerance": "1e-06",
+    "sdf_iterations": "10",
+    "sdf_initpoints": "40",
+    "solmix": "average",
+    "fricmix": "max",
+}
+#: Contact attributes of the tip and the mold besides friction, solref and solimp's first
+#: three values (the pipeline's ``[cell]``): solimp's midpoint and power, no margin or gap,
+#: no priority, sliding friction only (condim 3).
+CONTACT_ATTRIBUTES = {"margin": "0", "gap": "0", "priority": "0", "condim": "3"}
+SOLIMP_MIDPOINT = 0.5
+SOLIMP_POWER = 2.0
+
+
+def _attributes(values: dict[str, str]) -> str:
+    return " ".join(f'{k}="{v}"' for k, v in values.items())
+
+
 def _contact_params(cfg: CellConfig) -> str:
-    """solref/solimp of the tip and the mold: the same on both, as MuJoCo averages them."""
+    """Contact attributes of the tip and the mold: the same on both, as MuJoCo mixes them."""
+    imp = (*cfg.solimp, SOLIMP_MIDPOINT, SOLIMP_POWER)
     return (
+        f'friction="{cfg.friction:.12g} 0.005 0.0001" '
         f'solref="{cfg.solref[0]:.12g} {cfg.solref[1]:.12g}" '
-        f'solimp="{cfg.solimp[0]:.12g} {cfg.solimp[1]:.12g} {cfg.solimp[2]:.12g}"'
+        'solimp="' + " ".join(f"{v:.12g}" for v in imp) + '" ' + _attributes(CONTACT_ATTRIBUTES)
     )
 
 
@@ -134,8 +178,7 @@ def _tool_xml(cfg: CellConfig) -> str:
         f'stiffness="{cfg.pad_stiffness:.12g}" damping="{cfg.pad_damping:.12g}"/>'
         f'<inertial pos="0 0 0" mass="{cfg.pad_mass:.12g}" diaginertia="1e-5 1e-5 1e-5"/>'
         f'<geom name="tip" type="sphere" size="{r:.12g}" contype="1" conaffinity="1" '
-        f'friction="{cfg.friction:.12g} 0.005 0.0001" {_contact_params(cfg)} '
-        'condim="3" rgba="0.9 0.1 0.1 1"/>'
+        f'{_contact_params(cfg)} rgba="0.9 0.1 0.1 1"/>'
         "</body></body></body>"
     )
 
@@ -162,16 +205,15 @@ def build_mjcf(cfg: CellConfig, mold: MoldField) -> str:
     return (
         '<mujoco model="ur5e_layup_cell">'
         '<compiler angle="radian" autolimits="true"/>'
-        f'<option timestep="{cfg.timestep:.12g}" integrator="implicitfast" cone="elliptic" '
-        'gravity="0 0 -9.81"/>'
+        f'<option timestep="{cfg.timestep:.12g}" gravity="0 0 -9.81" '
+        f"{_attributes(SOLVER_OPTIONS)}/>"
         '<default><geom contype="0" conaffinity="0" friction="1 0.005 0.0001"/></default>'
         f'<asset><hfield name="mold" nrow="{len(mold.y)}" ncol="{len(mold.x)}" '
         f'size="{rx:.12g} {ry:.12g} {zmax:.12g} 0.02"/></asset>'
         "<worldbody>"
         '<light pos="0.5 0 2" dir="0 0 -1"/>'
         f'<geom name="mold" type="hfield" hfield="mold" pos="{c[0]:.12g} {c[1]:.12g} 0" '
-        f'contype="1" conaffinity="1" friction="{cfg.friction:.12g} 0.005 0.0001" '
-        f'{_contact_params(cfg)} rgba="0.8 0.75 0.6 1"/>'
+        f'contype="1" conaffinity="1" {_contact_params(cfg)} rgba="0.8 0.75 0.6 1"/>'
         '<body name="base"><geom type="cylinder" size="0.075 0.04" pos="0 0 0.04" '
         'rgba="0.2 0.2 0.2 1"/>'
         f"{inner}</body>"
