@@ -98,7 +98,8 @@ def main(argv: list[str] | None = None) -> int:
             depths.append(d)
         counts_a, depths_a = np.asarray(counts), np.asarray(depths) * 1e3
         ks, ns = np.unique(counts_a, return_counts=True)
-        shares = ", ".join(f"{k}: {100 * n / len(counts_a):.0f} %" for k, n in zip(ks, ns))
+        total = len(counts_a)
+        shares = ", ".join(f"{k}: {100 * n / total:.0f} %" for k, n in zip(ks, ns, strict=True))
         c_lo, c_med, c_hi = np.percentile(counts_a, [5, 50, 95])
         lo, hi = np.nanpercentile(depths_a, [5, 95])
         print(
