@@ -251,7 +251,7 @@ test-latest:
 	  > $(LATEST)/golden.log 2>&1 || status=1; \
 	$(LATEST_VENV)/bin/python scripts/drift_table.py --lock $(LOCK) -o $(LATEST)/drift.md \
 	  $(GOLDEN)=$(LATEST)/ci $(PAPER_GOLDEN)=$(LATEST)/ci/paper || status=1; \
-	cat $(LATEST)/drift.md; exit $$status
+	exit $$status
 
 # After an intended change of behaviour: rerun the full chain and rewrite the golden file.
 golden-update: $(BUILD)/comparison.md

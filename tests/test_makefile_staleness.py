@@ -34,7 +34,13 @@ def _make(tree: Path, *args: str) -> subprocess.CompletedProcess[str]:
 def tree(tmp_path: Path) -> Path:
     shutil.copy(REPO / "Makefile", tmp_path / "Makefile")
     shutil.copy(REPO / "pyproject.toml", tmp_path / "pyproject.toml")
-    for rel in ("pipelines/layup.toml", "datasets/mold.stl", "datasets/golden/metrics.toml"):
+    stand_ins = (
+        "pipelines/layup.toml",
+        "datasets/mold.stl",
+        "datasets/golden/metrics.toml",
+        "requirements/lock.txt",
+    )
+    for rel in stand_ins:
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text("stand-in\n")
     (tmp_path / "posedyn_cli" / "control").mkdir(parents=True)
