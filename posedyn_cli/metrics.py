@@ -194,13 +194,18 @@ class MetricSettings:
     max_arc_step : float
         Arc-parameter jumps (m) between consecutive samples larger than this are not counted
         as traversed (the projection jumped between nearby parts of the path).
-    completion_axes : {"all", "tangent"}
-        How the final distance to the end point is measured for ``completed``: in full
-        (default), or with its component along the final tool axis z_E left out — for a
-        cell whose normal axis is force-controlled on a mold that is not where the demo
-        was recorded (a tool pressed onto the mold directly under the end point is
-        complete, whatever the mold's height error; the position RMSE keeps that error).
-        ``final_tangent_distance_m`` is reported then as well.
+    completion_axes : {"contact", "all", "tangent"}
+        How the final distance to the end point is measured for ``completed``. ``"contact"``
+        (default): as the supervisor's done rule reads it
+        (:meth:`posedyn_cli.control.supervisor.Supervisor.end_distance`), with its component
+        along the final tool axis z_E left out when the last sample is in contact (the tip
+        sits along that axis where the force and the tool's compliance put it) and in full
+        otherwise. ``"all"``: always in full. ``"tangent"``: always without the component
+        along z_E — for a cell whose normal axis is force-controlled on a mold that is not
+        where the demo was recorded (a tool pressed onto the mold directly under the end
+        point is complete, whatever the mold's height error; the position RMSE keeps that
+        error). ``final_tangent_distance_m`` is reported whenever the tangent distance is
+        the one used.
     """
 
     contact_force: float = 3.0
@@ -208,12 +213,13 @@ class MetricSettings:
     completion_tolerance: float = 0.003
     coverage_tolerance: float = 0.005
     max_arc_step: float = 0.01
-    completion_axes: str = "all"
+    completion_axes: str = "contact"
 
     def __post_init__(self) -> None:
-        if self.completion_axes not in ("all", "tangent"):
+        if self.completion_axes not in ("contact", "all", "tangent"):
             raise ValueError(
-                f"completion_axes must be 'all' or 'tangent', got {self.completion_axes!r}"
+                "completion_axes must be 'contact', 'all' or 'tangent', "
+                f"got {self.completion_axes!r}"
             )
         for name in ("contact_force", "completion_tolerance", "coverage_tolerance", "max_arc_step"):
             if not getattr(self, name) > 0:
@@ -361,7 +367,9 @@ def compute_run_metrics(
     final_distance = float(np.linalg.norm(pos[-1] - path.positions[-1]))
     extra: dict[str, float] = {}
     done_distance = final_distance
-    if st.completion_axes == "tangent":
+    if st.completion_axes == "tangent" or (
+        st.completion_axes == "contact" and fn[-1] >= st.contact_force
+    ):
         z_axis = rotation_matrix(quat[-1])[:, 2]
         gap = pos[-1] - path.positions[-1]
         done_distance = float(np.linalg.norm(gap - float(gap @ z_axis) * z_axis))

@@ -432,6 +432,7 @@ def test_golden_records_its_environment_and_names_what_differs(
     )
     res = invoke("compare", *dirs, "-o", str(tmp_path / "c.md"), "--golden", str(bare))
     assert res.exit_code == 0 and "records no environment" in res.output, res.output
+    assert "environment differs" not in res.output
     # runs of two environments make no golden file
     res = invoke(
         "compare", dirs[0], other[1], "-o", str(tmp_path / "c2.md"), "--write-golden",

@@ -64,6 +64,31 @@ def _interacting(**kw) -> Supervisor:
     return s
 
 
+def test_done_in_contact_reads_the_distance_in_the_tangent_plane() -> None:
+    """Pressed onto the surface, the tip's offset along the tool axis is not progress."""
+    down = (0.0, 0.0, -1.0)  # z_E into the surface
+    pressed = END + [0.002, 0.0, -0.004]  # 2 mm short along the surface, 4 mm deep
+    s = _sup()
+    assert s.end_distance(pressed, np.array([0, 0, 20.0]), down) == pytest.approx(0.002)
+    assert s.end_distance(pressed, np.array([0, 0, 2.9]), down) == pytest.approx(
+        np.hypot(0.002, 0.004)
+    )
+    assert s.end_distance(pressed, np.array([0, 0, 20.0])) == pytest.approx(np.hypot(0.002, 0.004))
+    # in contact: done; the same place out of contact (or without the axis): not done
+    assert s.update(0.0, pressed, np.array([0, 0, 20.0]), Z, 99.0, False, down) == S.DONE
+    assert "(2.0 mm)" in s.events[-1].reason
+    s = _sup()
+    assert s.update(0.0, pressed, np.array([0, 0, 1.0]), Z, 99.0, False, down) == S.REACH
+    assert s.update(0.1, pressed, np.array([0, 0, 20.0]), Z, 99.0, False) == S.EXECUTE
+    assert s.update(0.2, pressed, np.array([0, 0, 20.0]), Z, 99.0, False) == S.EXECUTE
+    # tilted tool: only the component along its own axis is left out
+    tilt = (0.0, np.sin(0.3), -np.cos(0.3))
+    gap = pressed - END
+    along = gap @ np.asarray(tilt)
+    want = np.linalg.norm(gap - along * np.asarray(tilt))
+    assert _sup().end_distance(pressed, np.array([0, 0, 20.0]), tilt) == pytest.approx(want)
+
+
 def test_release_dwell_ignores_a_brief_dip_and_releases_a_sustained_one() -> None:
     s = _interacting(release_dwell=0.4)
     low, high = np.array([1.0, 0.5, 0]), np.array([1.0, 2.5, 0])

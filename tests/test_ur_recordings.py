@@ -23,6 +23,7 @@ from ur_recordings import (
 from posedyn_cli.cli import cli
 from posedyn_cli.geometry.mold import MoldSurface
 from posedyn_cli.io.trajectory import read_trajectory
+from posedyn_cli.metrics import DemoPath, covered_length
 
 ROOT = Path(__file__).resolve().parents[1]
 MOLD = ROOT / "datasets" / "mold.stl"
@@ -206,6 +207,24 @@ def test_registration_recovers_the_mold_pose(tmp_path, offset):
     assert not (tmp_path / "bad.json").exists()
 
 
+def demo_coverage_bound(demo, done_distance: float, lag: float = 0.0015) -> float:
+    """The coverage a faithful reproduction of ``demo`` reaches at least (share of its path).
+
+    What the demonstration itself covers in contact (its own force >= 3 N: a recording that
+    lifts off mid-stroke cannot be covered there), less the last ``done_distance`` (the run
+    ends there) and ``lag`` m of path for each of the demo's own lift-offs and touch-downs
+    (the force loop follows a change of the desired force within a few periods: 1.5 mm is
+    ~40 ms at the stroke's 4 cm/s).
+    """
+    path = DemoPath.from_trajectory(demo)
+    d = demo.data
+    _, _, arc = path.errors(d[["x", "y", "z"]].to_numpy(), d[["qw", "qx", "qy", "qz"]].to_numpy())
+    pressing = d["fz"].to_numpy() >= 3.0
+    own = covered_length(arc, pressing, 0.01) / path.length
+    changes = int(np.count_nonzero(pressing[1:] != pressing[:-1]))
+    return own - (done_distance + lag * changes) / path.length
+
+
 def test_import_register_fit_reproduce_on_a_real_style_recording(tmp_path, table_rec):
     """The whole chain on a record.py recording over a flat table, with init-pipeline."""
     table = flat_table_stl(tmp_path / "table.stl")
@@ -239,7 +258,10 @@ def test_import_register_fit_reproduce_on_a_real_style_recording(tmp_path, table
     assert res.exit_code == 0, res.output
     m = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert m["completed"] and not m["aborted"]
-    assert m["coverage"] >= 0.95
+    # done in the tangent plane: pressed 40 N onto the table the tip sits 1.4 mm (MuJoCo
+    # 4.1.0) to 3.4 mm (4.2.0) below the recorded path, which is not progress
+    assert m["final_tangent_distance_m"] <= 0.003 < m["final_distance_m"]
+    assert m["coverage"] >= demo_coverage_bound(read_trajectory(demo), done_distance=0.003)
     assert np.rad2deg(m["orientation_rmse_rad"]) <= 1.0
     assert m["position_rmse_m"] <= 2.0e-3
     assert m["force_rmse_n"] <= 3.0
@@ -287,4 +309,5 @@ def test_import_register_fit_reproduce_on_a_real_style_recording(tmp_path, table
             assert reached < 0.1 * last
         else:
             assert "no progress" not in (m2["abort_reason"] or "")
-            assert reached >= last - 1
+            # done at the end point (within 3 mm along the table: the last few samples)
+            assert m2["completed"] and reached >= 0.97 * last

@@ -47,7 +47,7 @@ from posedyn_cli.control.supervisor import (
     Supervisor,
 )
 from posedyn_cli.errors import SimulationError
-from posedyn_cli.geometry.quaternion import rotation_matrix
+from posedyn_cli.geometry.quaternion import rotation_matrix, tool_axis
 from posedyn_cli.geometry.vector import norm
 from posedyn_cli.interfaces.events import Event
 from posedyn_cli.interfaces.planner import Planner, PlannerStep
@@ -212,7 +212,9 @@ def run_episode(
             sup.abort(t, f"non-finite command from planner at t={t:.3f} s ({bad})")
             step = _hold_step(state, last_index)
         last_index = float(step.demo_index)
-        sub = sup.update(t, p_plan, fe[:3], fi[:3], step.demo_index, step.done)
+        sub = sup.update(
+            t, p_plan, fe[:3], fi[:3], step.demo_index, step.done, tool_axis(state.quaternion)
+        )
         if sub != before:
             if sub == INTERACT:
                 interaction.reset()

@@ -18,7 +18,9 @@ Rules (thresholds from the ``[supervisor]`` table; paper values in brackets):
   thresholds: admittance A reads only the operator's wrench, so a tool let go onto the
   mold would otherwise press on it unregulated for the dwell;
 * reach → execute when the contact force ``|f_z| ≥ contact_force`` [3 N];
-* reach/execute → done when the tool tip is within ``done_distance`` [3 mm] of the end.
+* reach/execute → done when the tool tip is within ``done_distance`` [3 mm] of the end;
+  while in contact (``|f_z| ≥ contact_force``) the distance is measured in the tool's
+  tangent plane, as :meth:`Supervisor.end_distance` says why.
 
 Which wrench the rules read: the interaction rules read the *operator's* wrench
 ``S_in − S_out`` (both moved to the tool tip, eqs. 2/7) by default, so the contact and
@@ -91,7 +93,8 @@ class SupervisorParams:
     contact_force : float
         Normal contact force that counts as contact, N (3).
     done_distance : float
-        Distance of the tool tip to the end point that counts as done, m (0.003).
+        Distance of the tool tip to the end point that counts as done, m (0.003); in
+        contact, in the tool's tangent plane (:meth:`Supervisor.end_distance`).
     reach_force_floor : float
         Lowest desired force while reaching contact, N (not in the paper; 0 turns it off).
         The reach force ``α·F_demo`` (α = 0.18) must exceed ``contact_force`` for the
@@ -295,6 +298,30 @@ class Supervisor:
             self.abort_reason = reason
             self._go(t, ABORTED, reason)
 
+    def end_distance(
+        self,
+        position: np.ndarray,
+        contact: np.ndarray,
+        axis: tuple[float, float, float] | None = None,
+    ) -> float:
+        """Distance of the tool tip to the end point as the done rule reads it, m.
+
+        Out of contact, or without ``axis``, the full distance. In contact
+        (``|contact[2]| ≥ contact_force``) the distance in the plane normal to the tool axis
+        ``axis`` (z_E in {B}): pressed on the surface, the tip sits along that axis where the
+        force puts it, the tool's compliance (pad and contact) times the desired force below
+        the path the demo recorded. That offset is set by the force, the tool and the
+        engine's contact model (MuJoCo 4.2.0 sinks the tip deeper than 4.1.0 at the same
+        force), not by how far the task has got; counted, it kept a run that had arrived
+        from ever being done.
+        """
+        dx, dy, dz = (float(a) - float(b) for a, b in zip(position, self.end_position, strict=True))
+        if axis is not None and abs(float(contact[2])) >= self.params.contact_force:
+            ax, ay, az = axis
+            along = dx * ax + dy * ay + dz * az
+            dx, dy, dz = dx - along * ax, dy - along * ay, dz - along * az
+        return (dx * dx + dy * dy + dz * dz) ** 0.5
+
     def update(
         self,
         t: float,
@@ -303,6 +330,7 @@ class Supervisor:
         interaction_force: np.ndarray,
         demo_index: float,
         planner_done: bool,
+        tool_axis: tuple[float, float, float] | None = None,
     ) -> Subtask:
         """Apply the rules for one period and return the subtask to run.
 
@@ -320,6 +348,9 @@ class Supervisor:
             Planner progress as a demo sample index.
         planner_done : bool
             Whether the planner reports its goal reached (or its rollout over).
+        tool_axis : 3 floats, optional
+            The measured tool axis z_E in {B}; in contact the done rule then reads the
+            distance in the tangent plane (:meth:`end_distance`).
         """
         if self.finished:
             return self.subtask
@@ -341,7 +372,7 @@ class Supervisor:
             self._best_index = max(self._best_index, demo_index)
             self._progress_t = t
         elif t - self._progress_t > p.stall_time:
-            distance = norm(np.asarray(position, float) - self.end_position)
+            distance = self.end_distance(position, fc, tool_axis)
             if demo_index >= self.last_index - p.stall_progress:
                 self._go(
                     t,
@@ -369,7 +400,7 @@ class Supervisor:
                 )
                 self._go(t, INTERACT, f"operator force |f_y| {fy:.1f} N, |f_x| {fx:.1f} N{since}")
                 return self.subtask
-            distance = norm(np.asarray(position, float) - self.end_position)
+            distance = self.end_distance(position, fc, tool_axis)
             if distance <= p.done_distance:
                 self._go(t, DONE, f"end point reached ({1000 * distance:.1f} mm)")
                 return self.subtask

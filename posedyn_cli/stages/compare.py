@@ -952,11 +952,11 @@ def run_environment_differences(golden: GoldenFile, runs: Sequence[RunDir]) -> l
 
     Each item is ``"key value (golden value)"``; runs made in more than one environment
     are compared one environment at a time, each item naming the runs' share. A golden
-    file or runs without a recorded environment give one item saying so.
+    file, or runs, without a recorded environment give one item saying so.
     """
     recorded = golden.meta.get("environment")
     if not recorded:
-        return ["the golden file records no environment (regenerate it to record one)"]
+        return ["the golden file records no environment"]
     groups: dict[tuple[tuple[str, str], ...], int] = {}
     for r in runs:
         env = r.metrics.get("environment") or {}
@@ -998,7 +998,14 @@ def check_golden(
     allow_code_change : bool
         Runs made by other code than the installed package are a note, not a failure.
     """
-    report = GoldenReport(path=golden.path, environment=run_environment_differences(golden, runs))
+    report = GoldenReport(path=golden.path)
+    if golden.meta.get("environment"):
+        report.environment = run_environment_differences(golden, runs)
+    else:
+        report.notes.append(
+            "the golden file records no environment (make golden-update records it), so "
+            "no check of the library versions it was made with"
+        )
     gsha = golden.meta.get("pipeline_sha256")
     psha = runs[0].pipeline_sha256
     if gsha and gsha != psha:
