@@ -235,7 +235,7 @@ golden-compare: $(RUN_STAMPS)
 # run to its end whatever the other gave, then the drift of every golden metric from the
 # locked environment's value (build/latest/drift.md). Not part of make test: it is what to
 # run before moving the lock (docs/environment.md).
-LATEST      := build/latest
+LATEST      ?= build/latest
 LATEST_VENV := $(LATEST)/venv
 LATEST_PINS ?=
 test-latest:
