@@ -247,8 +247,11 @@ test-latest:
 	status=0; \
 	POSEDYN_UNLOCKED=1 $(LATEST_VENV)/bin/python -m pytest -q -p no:cacheprovider \
 	  > $(LATEST)/pytest.log 2>&1 || status=1; tail -n 3 $(LATEST)/pytest.log; \
-	$(MAKE) --no-print-directory VENV=$(LATEST_VENV) CI_BUILD=$(LATEST)/ci golden-check \
-	  > $(LATEST)/golden.log 2>&1 || status=1; \
+	$(MAKE) --no-print-directory -j$(MAKE_JOBS) VENV=$(LATEST_VENV) BUILD=$(LATEST)/ci \
+	  REPEATS=$(CI_REPEATS) golden-compare > $(LATEST)/golden.log 2>&1 || status=1; \
+	$(MAKE) --no-print-directory -j$(MAKE_JOBS) VENV=$(LATEST_VENV) BUILD=$(LATEST)/ci/paper \
+	  PIPELINE=$(PAPER_PIPELINE) PLANNERS="$(PAPER_PLANNERS)" GOLDEN=$(PAPER_GOLDEN) \
+	  REPEATS=$(CI_REPEATS) golden-compare >> $(LATEST)/golden.log 2>&1 || status=1; \
 	$(LATEST_VENV)/bin/python scripts/drift_table.py --lock $(LOCK) -o $(LATEST)/drift.md \
 	  $(GOLDEN)=$(LATEST)/ci $(PAPER_GOLDEN)=$(LATEST)/ci/paper || status=1; \
 	exit $$status

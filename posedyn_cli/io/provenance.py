@@ -56,8 +56,9 @@ def environment() -> dict[str, str]:
 
     Keys: ``python``, the :data:`ENVIRONMENT_PACKAGES` (``"not installed"`` when absent),
     ``openblas`` (version and the kernel it picked for this CPU, as threadpoolctl reports
-    it), ``cpu`` (the model name of the first processor in ``/proc/cpuinfo``, else
-    :func:`platform.processor`), ``machine`` and ``numba_cpu`` (the CPU numba compiles for:
+    it, for NumPy's and SciPy's), ``cpu`` (the model name of the first processor in
+    ``/proc/cpuinfo``, else :func:`platform.processor`), ``machine`` and ``numba_cpu`` (the
+    CPU numba compiles for:
     ``NUMBA_CPU_NAME`` when set, else the host's name as LLVM sees it). Computed once per
     process.
     """
@@ -95,11 +96,17 @@ def _openblas() -> str:
         from threadpoolctl import threadpool_info
     except ImportError:  # pragma: no cover - a dependency; an old environment may lack it
         return "unknown (threadpoolctl not installed)"
-    libs = [i for i in threadpool_info() if i.get("internal_api") == "openblas"]
-    if not libs:
-        return "none"
-    lib = libs[0]
-    return f"{lib.get('version')} {lib.get('architecture')}"
+    # NumPy and SciPy each bundle one, and threadpoolctl sees only the loaded ones: load
+    # both, so that the record does not depend on what the command happened to import
+    import numpy  # noqa: F401
+    import scipy.linalg  # noqa: F401
+
+    libs = {
+        f"{i.get('version')} {i.get('architecture')}"
+        for i in threadpool_info()
+        if i.get("internal_api") == "openblas"
+    }
+    return " + ".join(sorted(libs)) if libs else "none"
 
 
 def _cpu_model() -> str:
