@@ -42,8 +42,8 @@ export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 
 .PHONY: demo paper test test-fast lint typecheck warm known-mutants mutate venv mold plans \
-        runs golden-check golden-compare golden-update paper-golden-update clean realistic \
-        lock test-latest
+        runs golden-check golden-compare golden-update paper-golden-update golden-write clean \
+        realistic lock test-latest
 
 # The code that makes the artefacts: a content hash of the package sources and of
 # pyproject.toml names a stamp file in $(BUILD), and the first stage depends on it (the
@@ -219,11 +219,17 @@ known-mutants: $(STAMP)
 	$(PY) scripts/known_mutants.py
 
 # The reduced chain (CI_REPEATS repeats in build/ci) checked against the golden metrics.
+# The golden chains compute alike on every x86-64 CPU: numba compiles for a generic x86-64
+# (not this host's vector units) and OpenBLAS runs its Nehalem (SSE4.2) kernels, not the
+# ones it would pick for this CPU. The paper chain rings at its stability limit, and the
+# host's own code paths (AVX2 here, AVX-512 elsewhere) round differently enough to change
+# which of its runs stop (docs/environment.md). GOLDEN_ENV= (empty) checks with the host's.
+GOLDEN_ENV ?= NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Nehalem
 CI_BUILD ?= build/ci
 golden-check: $(STAMP)
-	$(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=$(CI_BUILD) REPEATS=$(CI_REPEATS) \
-	  golden-compare
-	$(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=$(CI_BUILD)/paper \
+	$(GOLDEN_ENV) $(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=$(CI_BUILD) \
+	  REPEATS=$(CI_REPEATS) golden-compare
+	$(GOLDEN_ENV) $(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=$(CI_BUILD)/paper \
 	  PIPELINE=$(PAPER_PIPELINE) PLANNERS="$(PAPER_PLANNERS)" GOLDEN=$(PAPER_GOLDEN) \
 	  REPEATS=$(CI_REPEATS) golden-compare
 
@@ -247,23 +253,32 @@ test-latest:
 	status=0; \
 	POSEDYN_UNLOCKED=1 $(LATEST_VENV)/bin/python -m pytest -q -p no:cacheprovider \
 	  > $(LATEST)/pytest.log 2>&1 || status=1; tail -n 3 $(LATEST)/pytest.log; \
-	$(MAKE) --no-print-directory -j$(MAKE_JOBS) VENV=$(LATEST_VENV) BUILD=$(LATEST)/ci \
-	  REPEATS=$(CI_REPEATS) golden-compare > $(LATEST)/golden.log 2>&1 || status=1; \
-	$(MAKE) --no-print-directory -j$(MAKE_JOBS) VENV=$(LATEST_VENV) BUILD=$(LATEST)/ci/paper \
+	$(GOLDEN_ENV) $(MAKE) --no-print-directory -j$(MAKE_JOBS) VENV=$(LATEST_VENV) \
+	  BUILD=$(LATEST)/ci REPEATS=$(CI_REPEATS) golden-compare > $(LATEST)/golden.log 2>&1 \
+	  || status=1; \
+	$(GOLDEN_ENV) $(MAKE) --no-print-directory -j$(MAKE_JOBS) VENV=$(LATEST_VENV) \
+	  BUILD=$(LATEST)/ci/paper \
 	  PIPELINE=$(PAPER_PIPELINE) PLANNERS="$(PAPER_PLANNERS)" GOLDEN=$(PAPER_GOLDEN) \
 	  REPEATS=$(CI_REPEATS) golden-compare >> $(LATEST)/golden.log 2>&1 || status=1; \
 	$(LATEST_VENV)/bin/python scripts/drift_table.py --lock $(LOCK) -o $(LATEST)/drift.md \
 	  $(GOLDEN)=$(LATEST)/ci $(PAPER_GOLDEN)=$(LATEST)/ci/paper || status=1; \
 	exit $$status
 
-# After an intended change of behaviour: rerun the full chain and rewrite the golden file.
-golden-update: $(BUILD)/comparison.md
-	$(POSEDYN) compare $(RUN_DIRS) -o $(BUILD)/golden.md --write-golden $(GOLDEN)
+# After an intended change of behaviour: rerun the full chain (10 repeats, under
+# GOLDEN_ENV, in build/golden) and rewrite the golden file.
+GOLDEN_BUILD ?= build/golden
+golden-update: $(STAMP)
+	$(GOLDEN_ENV) $(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=$(GOLDEN_BUILD) \
+	  golden-write
 
-# The same for the paper chain (make paper's runs, 10 repeats).
+# The same for the paper chain.
 paper-golden-update: $(STAMP)
-	$(MAKE) --no-print-directory BUILD=$(PAPER_BUILD) PIPELINE=$(PAPER_PIPELINE) \
-	  PLANNERS="$(PAPER_PLANNERS)" GOLDEN=$(PAPER_GOLDEN) golden-update
+	$(GOLDEN_ENV) $(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=$(GOLDEN_BUILD)/paper \
+	  PIPELINE=$(PAPER_PIPELINE) PLANNERS="$(PAPER_PLANNERS)" GOLDEN=$(PAPER_GOLDEN) \
+	  golden-write
+
+golden-write: $(BUILD)/comparison.md
+	$(POSEDYN) compare $(RUN_DIRS) -o $(BUILD)/golden.md --write-golden $(GOLDEN)
 
 # The whole chain in the realistic cell (pipelines/realistic.toml, docs/realistic-cell.md),
 # in build/realistic; then the ideal-vs-realistic-vs-paper table (scripts/realistic_table.py).

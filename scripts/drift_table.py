@@ -80,11 +80,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     out = ["## Drift from the locked environment", ""]
     moved = _lock_differences(args.lock)
-    out.append(
-        "Versions that differ from the lock: "
-        + (", ".join(m for m in moved if "not in the lock" not in m) or "none")
-        + "."
-    )
+    other = [
+        m.replace(" installed, the lock has ", " (lock ") + ")"
+        for m in moved
+        if " installed, the lock has " in m and "not installed" not in m
+    ]
+    absent = [m.split(":")[0] for m in moved if "not installed" in m]
+    out.append("Versions that differ from the lock: " + (", ".join(other) or "none") + ".")
+    if absent:
+        out.append(f"Locked but not installed here (not used by the checks): {', '.join(absent)}.")
     out.append("")
     status = 0
     for pair in args.pairs:

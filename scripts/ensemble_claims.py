@@ -108,7 +108,10 @@ def stops(chain: str, row: str) -> Callable[[dict[str, Path]], Outcome]:
 
 
 def resumes_nearer(chain: str) -> Callable[[dict[str, Path]], Outcome]:
-    """Per seed, the DS's largest |resume distance| is below the DMP's; margin: min gap."""
+    """Per seed, the DS's largest |resume distance| is below the DMP's; margin: min gap.
+
+    Seeds whose DMP run stopped before recontacting are left out (n counts the others).
+    """
 
     def f(chains: dict[str, Path]) -> Outcome:
         ds = {r["seed"]: r for r in runs_of(chains[chain], "ds-interaction")}
@@ -116,10 +119,13 @@ def resumes_nearer(chain: str) -> Callable[[dict[str, Path]], Outcome]:
         gaps = []
         for seed in sorted(set(ds) & set(dmp)):
             a, b = ds[seed].get("resume_distance_max_m"), dmp[seed].get("resume_distance_max_m")
-            gaps.append(math.inf if a is None or b is None else (b - a))
-        finite = [g for g in gaps if math.isfinite(g)]
-        k = sum(g > 0 for g in finite)
-        return Outcome(k, len(gaps), min(finite) * 1e3 if finite else math.nan, "mm")
+            if a is None and b is not None:
+                gaps.append(-math.inf)  # the DS never recontacted: the claim fails there
+            elif a is not None and b is not None:
+                gaps.append(b - a)
+            # the DMP run stopped before recontact: nothing to compare for that seed
+        k = sum(g > 0 for g in gaps)
+        return Outcome(k, len(gaps), min(gaps) * 1e3 if gaps else math.nan, "mm")
 
     return f
 
@@ -166,6 +172,8 @@ CLAIMS: list[tuple[str, Callable[[dict[str, Path]], Outcome]]] = [
     ("layup: DMP under interaction completes but recontacts > 5 mm away", cannot_return("layup")),
     ("realistic: DS nominal completes", completes("realistic", "ds-nominal")),
     ("realistic: DS under interaction completes", completes("realistic", "ds-interaction")),
+    ("realistic: DS resumes nearer the let-go point than the DMP (per seed)",
+     resumes_nearer("realistic")),
     ("real-style recording: completes and covers its demo's contact", real_style_covers),
     ("paper: DS nominal stops (rate)", stops("paper", "ds-nominal")),
     ("paper: DS interaction stops (rate)", stops("paper", "ds-interaction")),

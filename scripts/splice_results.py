@@ -1,7 +1,7 @@
 """Splice committed results (docs/results/NAME.md) into README.md between their markers.
 
 The slow tables (chain runs: ``scripts/single_sensor.py``, ``scripts/refixture_table.py``,
-``scripts/planner_input_table.py``) write their output into docs/results/NAME.md; the
+``scripts/planner_input_table.py``, ``scripts/ensemble_claims.py``) write their output into docs/results/NAME.md; the
 README block between ``<!-- NAME:begin ... -->`` and ``<!-- NAME:end -->`` is that file
 without its first line (the comment that names the command). ``--check`` exits 1 when a
 block differs (tests/test_results_docs.py runs it).
@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-NAMES = ("refixture", "planner-input", "single-sensor")
+NAMES = ("refixture", "planner-input", "single-sensor", "ensemble")
 
 
 def block(name: str) -> str:

@@ -120,7 +120,13 @@ def test_deadband_shortens_the_operator_force_by_the_band(magnitude) -> None:
 def test_tangent_completion_leaves_out_the_offset_along_the_tool_axis() -> None:
     df, demo = simple_run(offset=0.0)
     df["z"] = df["z"] + 0.0035  # the mold sat 3.5 mm off the demo's: the tool followed it
-    full = compute_run_metrics(df, events_frame([]), demo)
+    full = compute_run_metrics(df, events_frame([]), demo, MetricSettings(completion_axes="all"))
+    # the default reads the done rule's distance: tangent while the last sample presses
+    pressed = compute_run_metrics(df, events_frame([]), demo)
+    assert df["fn"].iloc[-1] >= 3.0 and pressed["completed"] is True
+    lifted = df.copy()
+    lifted.loc[lifted.index[-1], "fn"] = 0.0
+    assert compute_run_metrics(lifted, events_frame([]), demo)["completed"] is False
     tangent = compute_run_metrics(
         df, events_frame([]), demo, MetricSettings(completion_axes="tangent")
     )
