@@ -222,12 +222,14 @@ class Supervisor:
     clipped_max: float = field(default=0.0, init=False)
     #: the last desired normal force (N), for the stall message
     last_desired: float = field(default=float("nan"), init=False)
+    _end: tuple[float, ...] = field(default=(), init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.initial not in (REACH, EXECUTE):
             raise ValueError("initial subtask must be 'reach' or 'execute'")
         self.subtask = Subtask(self.initial)
         self.end_position = np.asarray(self.end_position, float)
+        self._end = tuple(self.end_position.tolist())  # plain floats: the rule runs each period
 
     @property
     def alpha(self) -> float:
@@ -315,7 +317,9 @@ class Supervisor:
         force), not by how far the task has got; counted, it kept a run that had arrived
         from ever being done.
         """
-        dx, dy, dz = (float(a) - float(b) for a, b in zip(position, self.end_position, strict=True))
+        px, py, pz = np.asarray(position, float).tolist()
+        ex, ey, ez = self._end
+        dx, dy, dz = px - ex, py - ey, pz - ez
         if axis is not None and abs(float(contact[2])) >= self.params.contact_force:
             ax, ay, az = axis
             along = dx * ax + dy * ay + dz * az
