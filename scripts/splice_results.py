@@ -1,7 +1,8 @@
 """Splice committed results (docs/results/NAME.md) into README.md between their markers.
 
 The slow tables (chain runs: ``scripts/single_sensor.py``, ``scripts/refixture_table.py``,
-``scripts/planner_input_table.py``, ``scripts/ensemble_claims.py``) write their output into docs/results/NAME.md; the
+``scripts/planner_input_table.py``, ``scripts/ensemble_claims.py``) write their output into
+docs/results/NAME.md; the
 README block between ``<!-- NAME:begin ... -->`` and ``<!-- NAME:end -->`` is that file
 without its first line (the comment that names the command). ``--check`` exits 1 when a
 block differs (tests/test_results_docs.py runs it).
