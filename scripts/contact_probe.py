@@ -25,33 +25,36 @@ import numpy as np
 
 from posedyn_cli.config import load_pipeline, section
 from posedyn_cli.sim.config import CellConfig
+from posedyn_cli.sim.mold_field import MoldField
 from posedyn_cli.sim.setup import mold_field_from_pipeline
-from posedyn_cli.sim.ur5e import SOLVER_OPTIONS, _attributes, _contact_params
+from posedyn_cli.sim.ur5e import (
+    SOLVER_OPTIONS,
+    contact_mjcf,
+    load_mold_heights,
+    mjcf_attributes,
+    mold_mjcf,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def probe_model(cfg: CellConfig, field) -> mujoco.MjModel:
-    """The mold height field and a pressed tip sphere on a vertical slide."""
-    rx, ry = field.half_size
-    zmax = float(field.heights.max())
-    c = field.centre
+def probe_model(cfg: CellConfig, field: MoldField) -> mujoco.MjModel:
+    """The cell's mold height field and a pressed tip sphere on a vertical slide."""
+    mold_asset, mold_geom = mold_mjcf(cfg, field)
     xml = (
         "<mujoco>"
-        f'<option timestep="{cfg.timestep:.12g}" gravity="0 0 0" {_attributes(SOLVER_OPTIONS)}/>'
-        f'<asset><hfield name="mold" nrow="{len(field.y)}" ncol="{len(field.x)}" '
-        f'size="{rx:.12g} {ry:.12g} {zmax:.12g} 0.02"/></asset>'
-        "<worldbody>"
-        f'<geom name="mold" type="hfield" hfield="mold" pos="{c[0]:.12g} {c[1]:.12g} 0" '
-        f'contype="1" conaffinity="1" {_contact_params(cfg)}/>'
+        f'<option timestep="{cfg.timestep:.12g}" gravity="0 0 0" '
+        f"{mjcf_attributes(SOLVER_OPTIONS)}/>"
+        f"<asset>{mold_asset}</asset>"
+        f"<worldbody>{mold_geom}"
         '<body name="tip" pos="0 0 0"><joint name="z" type="slide" axis="0 0 1"/>'
         f'<inertial pos="0 0 0" mass="{cfg.pad_mass:.12g}" diaginertia="1e-5 1e-5 1e-5"/>'
         f'<geom name="tip" type="sphere" size="{cfg.tip_radius:.12g}" contype="1" '
-        f'conaffinity="1" {_contact_params(cfg)}/></body>'
+        f'conaffinity="1" {contact_mjcf(cfg)}/></body>'
         "</worldbody></mujoco>"
     )
     model = mujoco.MjModel.from_xml_string(xml)
-    model.hfield_data[:] = np.clip(field.heights / zmax, 0.0, 1.0).T.ravel()
+    load_mold_heights(model, field)
     return model
 
 

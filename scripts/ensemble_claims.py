@@ -78,7 +78,7 @@ def completes(chain: str, row: str) -> Callable[[dict[str, Path]], Outcome]:
         rs = runs_of(chains[chain], row)
         k = sum(bool(r["completed"]) and not r["aborted"] for r in rs)
         misses = [
-            (r.get("final_tangent_distance_m") or r["final_distance_m"]) - DONE_DISTANCE
+            r.get("final_tangent_distance_m", r["final_distance_m"]) - DONE_DISTANCE
             for r in rs
             if not r["completed"] and not r["aborted"]
         ]

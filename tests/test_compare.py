@@ -387,38 +387,33 @@ def test_golden_records_its_environment_and_names_what_differs(
     assert res.exit_code == 0 and "environment differs" not in res.output, res.output
     # the same figures from another engine: passes, and says which versions differ
     moved = {**here, "mujoco": "9.9.9", "cpu": "Another CPU"}
-    other = [
-        str(
-            make_run_dir(
-                tmp_path / f"env-{i}",
-                "ds",
-                "nominal",
-                seed=i,
-                overrides={"force_rmse_n": 0.4 + 0.1 * i, "position_rmse_m": 0.0010 + 0.0002 * i},
-                environment=moved,
+
+    def three_runs(name: str, force: float) -> list[str]:
+        return [
+            str(
+                make_run_dir(
+                    tmp_path / f"{name}-{i}",
+                    "ds",
+                    "nominal",
+                    seed=i,
+                    overrides={
+                        "force_rmse_n": force + 0.1 * i,
+                        "position_rmse_m": 0.0010 + 0.0002 * i,
+                    },
+                    environment=moved,
+                )
             )
-        )
-        for i in range(3)
-    ]
+            for i in range(3)
+        ]
+
+    other = three_runs("env", 0.4)
     res = invoke("compare", *other, "-o", str(tmp_path / "c.md"), "--golden", str(golden))
     assert res.exit_code == 0, res.output
     line = next(x for x in res.output.splitlines() if "environment differs" in x)
     assert f"mujoco 9.9.9 (golden {here['mujoco']})" in line
     assert f"cpu Another CPU (golden {here['cpu']})" in line and "numpy" not in line
     # and before the first FAIL line when the figures move as well
-    worse = [
-        str(
-            make_run_dir(
-                tmp_path / f"env-bad-{i}",
-                "ds",
-                "nominal",
-                seed=i,
-                overrides={"force_rmse_n": 1.6 + 0.1 * i, "position_rmse_m": 0.0010 + 0.0002 * i},
-                environment=moved,
-            )
-        )
-        for i in range(3)
-    ]
+    worse = three_runs("env-bad", 1.6)
     res = invoke("compare", *worse, "-o", str(tmp_path / "c.md"), "--golden", str(golden))
     assert res.exit_code == 1
     lines = res.output.splitlines()

@@ -136,18 +136,46 @@ SOLIMP_MIDPOINT = 0.5
 SOLIMP_POWER = 2.0
 
 
-def _attributes(values: dict[str, str]) -> str:
+def mjcf_attributes(values: dict[str, str]) -> str:
+    """``key="value"`` pairs of an MJCF element, space-separated."""
     return " ".join(f'{k}="{v}"' for k, v in values.items())
 
 
-def _contact_params(cfg: CellConfig) -> str:
+def contact_mjcf(cfg: CellConfig) -> str:
     """Contact attributes of the tip and the mold: the same on both, as MuJoCo mixes them."""
     imp = (*cfg.solimp, SOLIMP_MIDPOINT, SOLIMP_POWER)
     return (
         f'friction="{cfg.friction:.12g} 0.005 0.0001" '
         f'solref="{cfg.solref[0]:.12g} {cfg.solref[1]:.12g}" '
-        'solimp="' + " ".join(f"{v:.12g}" for v in imp) + '" ' + _attributes(CONTACT_ATTRIBUTES)
+        'solimp="' + " ".join(f"{v:.12g}" for v in imp) + '" ' + mjcf_attributes(CONTACT_ATTRIBUTES)
     )
+
+
+def mold_mjcf(cfg: CellConfig, mold: MoldField) -> tuple[str, str]:
+    """The mold's ``<hfield>`` asset and its ``<geom>`` (heights: :func:`load_mold_heights`)."""
+    rx, ry = mold.half_size
+    zmax = float(mold.heights.max())
+    c = mold.centre
+    asset = (
+        f'<hfield name="mold" nrow="{len(mold.y)}" ncol="{len(mold.x)}" '
+        f'size="{rx:.12g} {ry:.12g} {zmax:.12g} 0.02"/>'
+    )
+    geom = (
+        f'<geom name="mold" type="hfield" hfield="mold" pos="{c[0]:.12g} {c[1]:.12g} 0" '
+        f'contype="1" conaffinity="1" {contact_mjcf(cfg)} rgba="0.8 0.75 0.6 1"/>'
+    )
+    return asset, geom
+
+
+def load_mold_heights(model: mujoco.MjModel, mold: MoldField) -> None:
+    """Fill the compiled ``mold`` hfield with the mold's heights.
+
+    MuJoCo's hfield stores rows along y and columns along x, elevations normalised to the
+    hfield's z size, over ``[-rx, rx] × [-ry, ry]`` around the geom.
+    """
+    zmax = float(mold.heights.max())
+    data = np.clip(mold.heights / zmax, 0.0, 1.0)  # (nx, ny)
+    model.hfield_data[:] = data.T.ravel()  # row-major (y, x)
 
 
 def _tool_xml(cfg: CellConfig) -> str:
@@ -178,7 +206,7 @@ def _tool_xml(cfg: CellConfig) -> str:
         f'stiffness="{cfg.pad_stiffness:.12g}" damping="{cfg.pad_damping:.12g}"/>'
         f'<inertial pos="0 0 0" mass="{cfg.pad_mass:.12g}" diaginertia="1e-5 1e-5 1e-5"/>'
         f'<geom name="tip" type="sphere" size="{r:.12g}" contype="1" conaffinity="1" '
-        f'{_contact_params(cfg)} rgba="0.9 0.1 0.1 1"/>'
+        f'{contact_mjcf(cfg)} rgba="0.9 0.1 0.1 1"/>'
         "</body></body></body>"
     )
 
@@ -188,9 +216,7 @@ def build_mjcf(cfg: CellConfig, mold: MoldField) -> str:
     inner = _tool_xml(cfg)
     for i in reversed(range(6)):
         inner = _link_xml(i, inner)
-    rx, ry = mold.half_size
-    zmax = float(mold.heights.max())
-    c = mold.centre
+    mold_asset, mold_geom = mold_mjcf(cfg, mold)
     # force = kp·ctrl − kp·q − kv·q̇: with ctrl = q_ref + (kv/kp)·q̇_ref this is a PD with
     # velocity feed-forward whose damping MuJoCo integrates implicitly (stable at stiff kv)
     actuators = "".join(
@@ -206,14 +232,12 @@ def build_mjcf(cfg: CellConfig, mold: MoldField) -> str:
         '<mujoco model="ur5e_layup_cell">'
         '<compiler angle="radian" autolimits="true"/>'
         f'<option timestep="{cfg.timestep:.12g}" gravity="0 0 -9.81" '
-        f"{_attributes(SOLVER_OPTIONS)}/>"
+        f"{mjcf_attributes(SOLVER_OPTIONS)}/>"
         '<default><geom contype="0" conaffinity="0" friction="1 0.005 0.0001"/></default>'
-        f'<asset><hfield name="mold" nrow="{len(mold.y)}" ncol="{len(mold.x)}" '
-        f'size="{rx:.12g} {ry:.12g} {zmax:.12g} 0.02"/></asset>'
+        f"<asset>{mold_asset}</asset>"
         "<worldbody>"
         '<light pos="0.5 0 2" dir="0 0 -1"/>'
-        f'<geom name="mold" type="hfield" hfield="mold" pos="{c[0]:.12g} {c[1]:.12g} 0" '
-        f'contype="1" conaffinity="1" {_contact_params(cfg)} rgba="0.8 0.75 0.6 1"/>'
+        f"{mold_geom}"
         '<body name="base"><geom type="cylinder" size="0.075 0.04" pos="0 0 0.04" '
         'rgba="0.2 0.2 0.2 1"/>'
         f"{inner}</body>"
@@ -225,13 +249,7 @@ def build_mjcf(cfg: CellConfig, mold: MoldField) -> str:
 
 
 def build_model(cfg: CellConfig, mold: MoldField) -> mujoco.MjModel:
-    """Compile the cell and load the mold heights into its hfield.
-
-    MuJoCo's hfield stores rows along y and columns along x, elevations normalised to the
-    hfield's z size, over ``[-rx, rx] × [-ry, ry]`` around the geom.
-    """
+    """Compile the cell and load the mold heights into its hfield."""
     model = mujoco.MjModel.from_xml_string(build_mjcf(cfg, mold))
-    zmax = float(mold.heights.max())
-    data = np.clip(mold.heights / zmax, 0.0, 1.0)  # (nx, ny)
-    model.hfield_data[:] = data.T.ravel()  # row-major (y, x)
+    load_mold_heights(model, mold)
     return model
