@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from posedyn_cli.errors import ConfigError
+from posedyn_cli.ranges import range_of
 
 T = TypeVar("T")
 
@@ -117,6 +118,18 @@ def _type_name(tp: Any) -> str:
 
 
 def _coerce(value: Any, tp: Any, where: str, path: Path) -> Any:
+    rng = range_of(tp)
+    if rng is not None:
+        out = _coerce(value, typing.get_args(tp)[0], where, path)
+        items = enumerate(out) if isinstance(out, tuple | list) else [(None, out)]
+        for i, v in items:
+            if v is None:
+                continue
+            msg = rng.problem(v)
+            if msg is not None:
+                key = where if i is None else f"{where}[{i}]"
+                raise ConfigError(f"{key} {msg}", path)
+        return out
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
@@ -178,7 +191,7 @@ def _coerce(value: Any, tp: Any, where: str, path: Path) -> Any:
 
 
 def _build(cls: type[T], table: dict[str, Any], where: str, path: Path) -> T:
-    hints = typing.get_type_hints(cls)
+    hints = typing.get_type_hints(cls, include_extras=True)
     known = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(table) - set(known))
     if unknown:

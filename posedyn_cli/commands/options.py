@@ -13,6 +13,8 @@ from typing import TypedDict
 
 import click
 
+from posedyn_cli.ranges import Range
+
 #: Largest seed the commands accept (numpy and MuJoCo take any 32-bit unsigned value).
 MAX_SEED = 2**32 - 1
 
@@ -78,6 +80,27 @@ class FiniteFloat(click.ParamType):
 
     def __repr__(self) -> str:
         return f"FiniteFloat({self._range()})"
+
+
+class RangedFloat(FiniteFloat):
+    """A finite float within a declared :class:`~posedyn_cli.ranges.Range` (exit 2 outside).
+
+    The range is kept as ``self.range`` so that the table of ``docs/ranges.md`` lists it.
+    """
+
+    def __init__(self, rng: Range) -> None:
+        super().__init__(
+            rng.min, rng.max, lo_open=rng.min_open, hi_open=rng.max_open, unit=rng.unit
+        )
+        self.range = rng
+
+    def _range(self) -> str:
+        return f"a finite number in {self.range.describe()} ({self.range.why})"
+
+
+def ranged(rng: Range) -> RangedFloat:
+    """The click type of a float option with the physical range ``rng``."""
+    return RangedFloat(rng)
 
 
 def positive(hi: float | None = None, unit: str = "") -> FiniteFloat:
