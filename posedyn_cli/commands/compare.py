@@ -6,9 +6,15 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import positive
+from posedyn_cli.commands.options import ranged
 from posedyn_cli.errors import DataError
 from posedyn_cli.io.golden import DEFAULT_K
+from posedyn_cli.ranges import Range
+
+#: ``--tolerance-factor``: k of the golden tolerances (k standard deviations).
+TOLERANCE_FACTOR = Range(
+    0.0, 1000.0, "1", "standard deviations: 1000 sd would pass anything", min_open=True
+)
 
 _FILE = click.Path(dir_okay=False, path_type=Path)
 
@@ -57,7 +63,7 @@ _FILE = click.Path(dir_okay=False, path_type=Path)
 @click.option(
     "--tolerance-factor",
     "k",
-    type=positive(hi=1000.0),
+    type=ranged(TOLERANCE_FACTOR),
     default=DEFAULT_K,
     show_default=True,
     help="With --write-golden: k of the tolerances, k x sd x sqrt(1/m + 1/n) for a "

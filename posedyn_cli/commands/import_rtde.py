@@ -6,7 +6,15 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import non_negative, positive
+from posedyn_cli.commands.options import ranged, ranged_list
+from posedyn_cli.workspace import (
+    CONTACT_SETTLE,
+    FORCE,
+    RECORDING_TIME,
+    SAMPLE_RATE,
+    TOOL_OFFSET_NAMES,
+    TOOL_OFFSET_RANGES,
+)
 
 
 def _pipeline_limits(path: Path | None) -> tuple[float | None, float | None]:
@@ -31,13 +39,14 @@ def _pipeline_limits(path: Path | None) -> tuple[float | None, float | None]:
 )
 @click.option(
     "--tool-offset",
+    type=ranged_list(TOOL_OFFSET_NAMES, TOOL_OFFSET_RANGES, (3, 6)),
     default=None,
     metavar="x,y,z[,rx,ry,rz]",
     help="Tool tip in the robot's TCP frame (m, rad axis-angle) if the TCP was not set to the tip.",
 )
 @click.option(
     "--rate",
-    type=positive(hi=100_000.0, unit="Hz"),
+    type=ranged(SAMPLE_RATE),
     default=None,
     metavar="HZ",
     help="Resample at this rate (default: the recording's median rate, and only "
@@ -45,14 +54,14 @@ def _pipeline_limits(path: Path | None) -> tuple[float | None, float | None]:
 )
 @click.option(
     "--t-start",
-    type=non_negative(unit="s"),
+    type=ranged(RECORDING_TIME),
     default=None,
     metavar="S",
     help="Drop the samples before this time (s from the first sample).",
 )
 @click.option(
     "--t-end",
-    type=positive(unit="s"),
+    type=ranged(RECORDING_TIME),
     default=None,
     metavar="S",
     help="Drop the samples after this time (s from the first sample).",
@@ -66,7 +75,7 @@ def _pipeline_limits(path: Path | None) -> tuple[float | None, float | None]:
 )
 @click.option(
     "--contact-force",
-    type=positive(hi=1000.0, unit="N"),
+    type=ranged(FORCE),
     default=None,
     metavar="N",
     help="Normal force that counts as contact [default: the pipeline's "
@@ -74,14 +83,14 @@ def _pipeline_limits(path: Path | None) -> tuple[float | None, float | None]:
 )
 @click.option(
     "--contact-settle",
-    type=non_negative(hi=60.0, unit="s"),
+    type=ranged(CONTACT_SETTLE),
     default=0.25,
     metavar="S",
     help="With --contact-only: the impact time trimmed after the touch-down.",
 )
 @click.option(
     "--max-force",
-    type=positive(hi=10_000.0, unit="N"),
+    type=ranged(FORCE),
     default=None,
     metavar="N",
     help="Force limit to warn about [default: the pipeline's [supervisor] "
@@ -102,7 +111,7 @@ def _pipeline_limits(path: Path | None) -> tuple[float | None, float | None]:
 def command(
     csv: Path,
     output: Path,
-    tool_offset: str | None,
+    tool_offset: tuple[float, ...] | None,
     rate: float | None,
     t_start: float | None,
     t_end: float | None,
@@ -123,11 +132,13 @@ def command(
     Prints a summary and warnings (irregular sampling, a still tail, force beyond the
     limit, no contact).
     """
-    from posedyn_cli.stages.import_rtde import ImportOptions, import_rtde, parse_tool_offset
+    import numpy as np
+
+    from posedyn_cli.stages.import_rtde import ImportOptions, import_rtde
 
     pipe_max, pipe_contact = _pipeline_limits(pipeline)
     opts = ImportOptions(
-        tool_offset=parse_tool_offset(tool_offset),
+        tool_offset=np.array([*(tool_offset or ()), 0.0, 0.0, 0.0, 0.0, 0.0, 0.0][:6]),
         rate=rate,
         t_start=t_start,
         t_end=t_end,

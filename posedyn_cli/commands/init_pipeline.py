@@ -6,6 +6,8 @@ from pathlib import Path
 
 import click
 
+from posedyn_cli.commands.options import MOLD_POSE
+
 
 @click.command("init-pipeline")
 @click.argument("demo", type=click.Path(dir_okay=False, path_type=Path))
@@ -25,9 +27,11 @@ import click
 )
 @click.option(
     "--mold-pose",
+    type=MOLD_POSE,
     default=None,
-    metavar="FILE|x,y,z",
-    help="The mold's pose (a register -o file or x,y,z); default: register it "
+    metavar="FILE|x,y,z[,rx,ry,rz]",
+    help="The mold's pose in {B}: a register -o file, or x,y,z[,rx,ry,rz] in m "
+    "and rad (rotation vector); default: register it "
     "from DEMO's contact samples.",
 )
 @click.option(

@@ -6,23 +6,19 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import deferred, non_negative, positive
+from posedyn_cli.commands.options import deferred, ranged, ranged_list
+from posedyn_cli.ranges import Range
 from posedyn_cli.stages.normals_settings import NormalsSettings
+from posedyn_cli.workspace import POSITION
 
-
-def _parse_position(
-    ctx: click.Context, param: click.Parameter, value: str | None
-) -> tuple[float, float, float] | None:
-    if value is None:
-        return None
-    parts = value.replace(" ", "").split(",")
-    try:
-        xyz = [float(p) for p in parts]
-    except ValueError:
-        xyz = []
-    if len(xyz) != 3 or not all(abs(v) < float("inf") for v in xyz):
-        raise click.BadParameter(f"expected three numbers x,y,z in metres, got {value!r}")
-    return (xyz[0], xyz[1], xyz[2])
+#: ``--max-distance``: a demo sample farther from the mold is an error.
+MAX_DISTANCE = Range(
+    0.0, 0.1, "m", "a contact demo lies on the mold: 10 cm off is another frame", min_open=True
+)
+#: ``--min-speed``: below it a sample keeps the last direction of motion.
+MIN_SPEED = Range(0.0, 1.0, "m/s", "below the UR5e's 1 m/s tool speed limit")
+#: ``--smoothing``: the window of the direction-of-motion fit.
+SMOOTHING = Range(0.0, 60.0, "s", "a window of seconds over a stroke, not minutes")
 
 
 @click.command(name="normals")
@@ -43,7 +39,7 @@ def _parse_position(
 )
 @click.option(
     "--mold-position",
-    callback=_parse_position,
+    type=ranged_list(("x", "y", "z"), (POSITION,) * 3, (3,)),
     default=None,
     metavar="X,Y,Z",
     help="Origin of {M} in the robot base frame {B}, metres. Default: "
@@ -58,7 +54,7 @@ def _parse_position(
 )
 @click.option(
     "--max-distance",
-    type=positive(unit="m"),
+    type=ranged(MAX_DISTANCE),
     **deferred(
         "Largest accepted distance from a demo sample to the mold, metres.",
         NormalsSettings.max_distance,
@@ -66,7 +62,7 @@ def _parse_position(
 )
 @click.option(
     "--min-speed",
-    type=non_negative(unit="m/s"),
+    type=ranged(MIN_SPEED),
     **deferred(
         "Tangential speed (m/s) below which a sample keeps the last direction of motion.",
         NormalsSettings.min_speed,
@@ -74,7 +70,7 @@ def _parse_position(
 )
 @click.option(
     "--smoothing",
-    type=non_negative(unit="s"),
+    type=ranged(SMOOTHING),
     **deferred(
         "Time window (s) of the local quadratic fit that gives the direction of motion.",
         NormalsSettings.smoothing,

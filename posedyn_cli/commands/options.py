@@ -9,11 +9,15 @@ errors (exit 2) naming the option, like any value out of its range.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection, Sequence
+from pathlib import Path
 from typing import TypedDict
 
 import click
 
+from posedyn_cli.errors import ConfigError
 from posedyn_cli.ranges import Range
+from posedyn_cli.workspace import parse_components, parse_pose
 
 #: Largest seed the commands accept (numpy and MuJoCo take any 32-bit unsigned value).
 MAX_SEED = 2**32 - 1
@@ -101,6 +105,84 @@ class RangedFloat(FiniteFloat):
 def ranged(rng: Range) -> RangedFloat:
     """The click type of a float option with the physical range ``rng``."""
     return RangedFloat(rng)
+
+
+class RangedList(click.ParamType):
+    """A comma list of numbers (``x,y,z``), each within its component's :class:`Range`.
+
+    Parameters
+    ----------
+    names, ranges : sequence
+        Name and range of each component, in order.
+    lengths : collection of int
+        The numbers of components accepted (e.g. ``(3, 6)``).
+
+    The value is a tuple of floats; a wrong count, a non-number or a component out of its
+    range is a usage error (exit 2) naming the option, the component and its range.
+    """
+
+    name = "list"
+
+    def __init__(
+        self, names: Sequence[str], ranges: Sequence[Range], lengths: Collection[int]
+    ) -> None:
+        self.names, self.ranges, self.lengths = tuple(names), tuple(ranges), tuple(lengths)
+
+    def convert(
+        self, value: object, param: click.Parameter | None, ctx: click.Context | None
+    ) -> tuple[float, ...]:
+        """Parse and check every component (``self.fail`` → exit 2 naming the option)."""
+        if isinstance(value, tuple):
+            return value
+        try:
+            return tuple(parse_components(str(value), self.names, self.ranges, self.lengths))
+        except ValueError as exc:
+            self.fail(str(exc), param, ctx)
+
+    def __repr__(self) -> str:
+        return f"RangedList({','.join(self.names)})"
+
+
+def ranged_list(
+    names: Sequence[str], ranges: Sequence[Range], lengths: Collection[int]
+) -> RangedList:
+    """The click type of a comma-list option whose components have physical ranges."""
+    return RangedList(names, ranges, lengths)
+
+
+class MoldPoseText(click.ParamType):
+    """``FILE|x,y,z[,rx,ry,rz]``: a ``mold-pose/1`` file or a pose in {B} (m, rad).
+
+    The value is the text as given (the stage reads it again); it is checked here so that
+    a bad pose is a usage error before any work starts: the file must be a ``mold-pose/1``
+    file, the numbers (the file's or the list's) within
+    :data:`~posedyn_cli.workspace.POSE_RANGES`.
+    """
+
+    name = "pose"
+
+    def convert(
+        self, value: object, param: click.Parameter | None, ctx: click.Context | None
+    ) -> str:
+        """Check the pose (``self.fail`` → exit 2 naming the option)."""
+        text = str(value)
+        if not Path(text).is_file():
+            try:
+                parse_pose(text)
+            except ValueError as exc:
+                self.fail(f"mold pose: {exc}", param, ctx)
+            return text
+        from posedyn_cli.stages.register import read_mold_pose  # numpy, trimesh: not for --help
+
+        try:
+            read_mold_pose(text)
+        except ConfigError as exc:
+            self.fail(str(exc), param, ctx)
+        return text
+
+
+#: ``--mold-pose``: a ``mold-pose/1`` file or ``x,y,z[,rx,ry,rz]``.
+MOLD_POSE = MoldPoseText()
 
 
 def positive(hi: float | None = None, unit: str = "") -> FiniteFloat:

@@ -7,22 +7,18 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import FiniteFloat, positive
-from posedyn_cli.errors import ConfigError
+from posedyn_cli.commands.options import ranged, ranged_list
+from posedyn_cli.ranges import Range
+from posedyn_cli.workspace import FORCE, POSITION, YAW_DEG
 
-
-def _guess(text: str | None) -> list[float] | None:
-    if text is None:
-        return None
-    try:
-        vals = [float(v) for v in text.split(",")]
-    except ValueError:
-        vals = []
-    if len(vals) not in (3, 4) or not all(math.isfinite(v) for v in vals):
-        raise ConfigError(f"--guess: expected x,y,z[,yaw_deg] (m, degrees), got {text!r}")
-    if len(vals) == 4:
-        vals[3] = math.radians(vals[3])
-    return vals
+#: ``--max-residual``: the largest RMS distance of the contact samples to the surface.
+MAX_RESIDUAL = Range(
+    0.0, 0.1, "m", "a residual of 10 cm is no fit: another mold or frame", min_open=True
+)
+#: ``--surface-offset``: the recorded TCP's height above the contact point.
+SURFACE_OFFSET = Range(-0.1, 0.1, "m", "a ball tip's radius: centimetres")
+#: ``--guess``: x,y,z in {B} (m) and the yaw (degrees).
+GUESS = ranged_list(("x", "y", "z", "yaw_deg"), (POSITION,) * 3 + (YAW_DEG,), (3, 4))
 
 
 @click.command("register")
@@ -43,25 +39,26 @@ def _guess(text: str | None) -> list[float] | None:
 )
 @click.option(
     "--guess",
+    type=GUESS,
     default=None,
     metavar="x,y,z[,yaw_deg]",
     help="A start for the fit (optional: a coarse search runs anyway).",
 )
 @click.option(
     "--contact-force",
-    type=positive(unit="N"),
+    type=ranged(FORCE),
     default=3.0,
     help="Samples with a normal force fz of at least this are contact samples.",
 )
 @click.option(
     "--max-residual",
-    type=positive(unit="m"),
+    type=ranged(MAX_RESIDUAL),
     default=2e-3,
     help="Refuse a fit whose RMS distance of the samples to the surface is larger.",
 )
 @click.option(
     "--surface-offset",
-    type=FiniteFloat(-0.1, 0.1, unit="m"),
+    type=ranged(SURFACE_OFFSET),
     default=0.0,
     metavar="M",
     help="Height of the recorded TCP above the contact point (a ball tip's radius "
@@ -71,7 +68,7 @@ def command(
     demo: Path,
     stl: Path,
     output: Path | None,
-    guess: str | None,
+    guess: tuple[float, ...] | None,
     contact_force: float,
     max_residual: float,
     surface_offset: float,
@@ -87,7 +84,9 @@ def command(
 
     from posedyn_cli.stages.register import run_register
 
-    start = _guess(guess)
+    start = None
+    if guess is not None:
+        start = [*guess[:3], *(math.radians(g) for g in guess[3:])]
     res = run_register(
         demo,
         stl,

@@ -7,9 +7,10 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import SEED, check_repeat_seeds, positive
+from posedyn_cli.commands.options import MOLD_POSE, SEED, check_repeat_seeds, ranged
 from posedyn_cli.errors import SimulationError
 from posedyn_cli.learning.settings import PLANNERS
+from posedyn_cli.workspace import CONTROL_PERIOD
 
 _FILE = click.Path(dir_okay=False, path_type=Path)
 #: Most repeats and worker processes one command runs.
@@ -76,7 +77,7 @@ MAX_JOBS = 256
 )
 @click.option(
     "--control-period",
-    type=positive(unit="s"),
+    type=ranged(CONTROL_PERIOD),
     default=None,
     help="Control period, s (paper 0.02; UR e-series 0.002). Default: [reproduce].control_period.",
 )
@@ -95,6 +96,7 @@ MAX_JOBS = 256
 )
 @click.option(
     "--mold-pose",
+    type=MOLD_POSE,
     default=None,
     metavar="FILE|x,y,z[,rx,ry,rz]",
     help="The mold's pose in {B} now, if it was fixtured again elsewhere than "

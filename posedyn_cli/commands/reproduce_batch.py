@@ -7,8 +7,9 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import SEED, check_repeat_seeds, positive
+from posedyn_cli.commands.options import SEED, check_repeat_seeds, ranged
 from posedyn_cli.errors import SimulationError
+from posedyn_cli.workspace import CONTROL_PERIOD
 
 _FILE = click.Path(dir_okay=False, path_type=Path)
 MAX_REPEATS = 1000
@@ -48,7 +49,7 @@ MAX_JOBS = 256
 )
 @click.option(
     "--control-period",
-    type=positive(unit="s"),
+    type=ranged(CONTROL_PERIOD),
     default=None,
     help="Control period, s. Default: [reproduce].control_period.",
 )

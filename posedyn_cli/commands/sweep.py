@@ -7,9 +7,10 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import SEED, check_repeat_seeds, positive
+from posedyn_cli.commands.options import SEED, check_repeat_seeds, ranged
 from posedyn_cli.errors import SimulationError
 from posedyn_cli.learning.settings import PLANNERS
+from posedyn_cli.workspace import CONTROL_PERIOD
 
 _FILE = click.Path(dir_okay=False, path_type=Path)
 
@@ -73,7 +74,7 @@ _FILE = click.Path(dir_okay=False, path_type=Path)
 )
 @click.option(
     "--control-period",
-    type=positive(unit="s"),
+    type=ranged(CONTROL_PERIOD),
     default=None,
     help="Control period, s. Default: [reproduce].control_period.",
 )

@@ -29,7 +29,7 @@ push out of the reading (see the README, "Bring your own robot recording").
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +47,16 @@ from posedyn_cli.geometry.quaternion import (
 from posedyn_cli.io.outputs import check_output_file
 from posedyn_cli.io.trajectory import WRENCH_COLUMNS, pose_frame, write_trajectory
 from posedyn_cli.io.ur_recording import numeric_column, read_ur_table
+from posedyn_cli.ranges import Range
+from posedyn_cli.workspace import (
+    CONTACT_SETTLE,
+    FORCE,
+    RECORDING_TIME,
+    SAMPLE_RATE,
+    TOOL_OFFSET_NAMES,
+    TOOL_OFFSET_RANGES,
+    parse_components,
+)
 
 POSE_COLUMNS = tuple(f"actual_TCP_pose_{i}" for i in range(6))
 #: Largest rotation-vector angle accepted, rad: UR reports at most π; up to 2π is the same
@@ -107,24 +117,32 @@ class ImportOptions:
     allow_no_force: bool = False
 
     def __post_init__(self) -> None:
-        if self.rate is not None and not (np.isfinite(self.rate) and self.rate > 0):
-            raise ConfigError(f"--rate: expected a positive rate in Hz, got {self.rate}")
-        for name in ("t_start", "t_end"):
-            v = getattr(self, name)
-            if v is not None and not np.isfinite(v):
-                raise ConfigError(f"--{name.replace('_', '-')}: expected a finite time, got {v}")
+        off = np.asarray(self.tool_offset, dtype=np.float64).reshape(-1)
+        if off.shape != (6,):
+            raise ConfigError(f"--tool-offset: expected 6 numbers, got {off.tolist()}")
+        for name, rng, v in zip(TOOL_OFFSET_NAMES, TOOL_OFFSET_RANGES, off, strict=True):
+            _check("--tool-offset " + name, rng, float(v))
+        checks = (
+            ("--rate", SAMPLE_RATE, self.rate),
+            ("--t-start", RECORDING_TIME, self.t_start),
+            ("--t-end", RECORDING_TIME, self.t_end),
+            ("--contact-force", FORCE, self.contact_force),
+            ("--contact-settle", CONTACT_SETTLE, self.contact_settle),
+            ("--max-force", FORCE, self.max_force),
+        )
+        for name, rng, value in checks:
+            if value is not None:
+                _check(name, rng, value)
         if self.t_start is not None and self.t_end is not None and not self.t_end > self.t_start:
             raise ConfigError(f"--t-end ({self.t_end}) must be after --t-start ({self.t_start})")
-        if not (np.isfinite(self.contact_force) and self.contact_force > 0):
-            raise ConfigError(
-                f"--contact-force: expected a positive force in N, got {self.contact_force}"
-            )
-        if not (np.isfinite(self.contact_settle) and self.contact_settle >= 0):
-            raise ConfigError(
-                f"--contact-settle: expected a time >= 0 s, got {self.contact_settle}"
-            )
-        if not (np.isfinite(self.max_force) and self.max_force > 0):
-            raise ConfigError(f"max force: expected a positive force in N, got {self.max_force}")
+
+
+def _check(name: str, rng: Range, value: float) -> None:
+    """ConfigError ``"<name> is <value>, expected a number in <range> (<why>)"`` outside."""
+    try:
+        rng.check(value, name)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
 
 
 @dataclass(frozen=True)
@@ -187,17 +205,17 @@ class ImportResult:
 
 
 def parse_tool_offset(text: str | None) -> np.ndarray:
-    """``"x,y,z[,rx,ry,rz]"`` → array of 6 (m, rad); ConfigError naming --tool-offset."""
+    """``"x,y,z[,rx,ry,rz]"`` → array of 6 (m, rad); ConfigError naming --tool-offset.
+
+    Each component must lie in its range (:data:`~posedyn_cli.workspace.TOOL_OFFSET_RANGES`:
+    a tip within 0.5 m of the TCP, a rotation vector's component within pi rad).
+    """
     if text is None or text == "":
         return np.zeros(6)
     try:
-        vals = [float(v) for v in text.split(",")]
-    except ValueError:
-        raise ConfigError(
-            f"--tool-offset: expected 3 or 6 comma-separated numbers, got {text!r}"
-        ) from None
-    if len(vals) not in (3, 6) or not np.all(np.isfinite(vals)):
-        raise ConfigError(f"--tool-offset: expected 3 or 6 finite numbers, got {text!r}")
+        vals = parse_components(text, TOOL_OFFSET_NAMES, TOOL_OFFSET_RANGES, (3, 6))
+    except ValueError as exc:
+        raise ConfigError(f"--tool-offset: {exc}") from None
     return np.array(vals + [0.0] * (6 - len(vals)))
 
 
@@ -287,7 +305,9 @@ def import_rtde(
         ``allow_no_force``), or no contact with ``contact_only``.
     """
     opt = options or ImportOptions()
-    off = opt.tool_offset if tool_offset is None else np.asarray(tool_offset, float)
+    if tool_offset is not None:  # checked as the options' own
+        opt = replace(opt, tool_offset=np.asarray(tool_offset, float))
+    off = opt.tool_offset
     csv = Path(csv)
     if not csv.is_file():
         raise DataError("no such file", csv)

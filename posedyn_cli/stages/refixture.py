@@ -40,16 +40,14 @@ def parse_mold_pose(text: str | Path) -> MoldPose:
     Raises
     ------
     ConfigError
-        If it is neither (see :func:`posedyn_cli.stages.register.read_mold_pose`).
+        If it is neither, or a number is out of its range (a point near the UR5e, a
+        rotation vector of at most pi rad; see
+        :func:`posedyn_cli.stages.register.read_mold_pose`).
     """
     try:
         pos, rot = read_mold_pose(str(text))
     except ConfigError as exc:
         raise ConfigError(f"--mold-pose: {exc}") from None
-    if not float(np.linalg.norm(rot)) <= math.pi:
-        raise ConfigError(
-            f"--mold-pose: expected a rotation vector of at most pi rad, got {rot.tolist()}"
-        )
     return (tuple(float(v) for v in pos), tuple(float(v) for v in rot))  # type: ignore[return-value]
 
 
@@ -58,14 +56,22 @@ def check_pose_mold(text: str | Path, stl: Path) -> None:
 
     Raises
     ------
+    ConfigError
+        If it is not a ``mold-pose/1`` file.
     DataError
         If the file names an ``stl_sha256`` that is not ``stl``'s.
     """
     path = Path(str(text))
     if not path.is_file():
         return
-    sha = json.loads(path.read_text()).get("stl_sha256")
-    if sha and stl.is_file() and sha != hashlib.sha256(stl.read_bytes()).hexdigest():
+    read_mold_pose(path)  # a readable mold-pose/1 file (ConfigError otherwise)
+    sha = json.loads(path.read_text(encoding="utf-8")).get("stl_sha256")
+    if (
+        isinstance(sha, str)
+        and sha
+        and stl.is_file()
+        and sha != hashlib.sha256(stl.read_bytes()).hexdigest()
+    ):
         raise DataError(
             f"the mold pose was registered for another mold (sha256 {sha[:12]}…) "
             f"than the pipeline's {stl.name}",

@@ -20,8 +20,9 @@ from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.mold import MoldSurface
 from posedyn_cli.geometry.registration import Registration, register_mold
 from posedyn_cli.io.atomic import atomic_path
-from posedyn_cli.io.outputs import check_output_file
+from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import read_trajectory
+from posedyn_cli.workspace import parse_pose
 
 MOLD_POSE_SCHEMA = "mold-pose/1"
 #: Fewest contact samples a registration uses.
@@ -73,6 +74,7 @@ def contact_points(path: str | Path, contact_force: float = 3.0) -> np.ndarray:
     return tr.positions[tr.wrench[:, 2] >= contact_force]
 
 
+@writes_outputs("output")
 def run_register(
     demo: str | Path,
     stl: str | Path,
@@ -149,33 +151,48 @@ def run_register(
 def read_mold_pose(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """``(position, rotation vector)`` from a ``mold-pose/1`` file or ``x,y,z[,rx,ry,rz]``.
 
+    Every number must lie in its range of :data:`posedyn_cli.workspace.POSE_RANGES` (a
+    point near the UR5e, a rotation vector of at most pi rad), the file's as the text's.
+
     Raises
     ------
     ConfigError
-        If the text is neither a readable pose file nor 3 or 6 finite numbers.
+        If the text is neither a readable pose file nor 3 or 6 numbers in range.
     """
     text = str(path)
     p = Path(text)
-    if p.is_file():
+    if not p.is_file():
         try:
-            doc = json.loads(p.read_text())
-            if doc.get("schema") != MOLD_POSE_SCHEMA:
-                raise ValueError(f"schema {doc.get('schema')!r}")
-            pos = np.asarray(doc["position"], float).reshape(3)
-            rot = np.asarray(doc["rotation"], float).reshape(3)
-        except (ValueError, KeyError, TypeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"not a {MOLD_POSE_SCHEMA} file ({exc})", p) from None
-    else:
-        try:
-            vals = [float(v) for v in text.split(",")]
-        except ValueError:
+            pos, rot = parse_pose(text)
+        except ValueError as exc:
+            raise ConfigError(f"mold pose: {exc}") from None
+        return np.asarray(pos, float), np.asarray(rot, float)
+    try:
+        doc = json.loads(p.read_text(encoding="utf-8"))
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"not a {MOLD_POSE_SCHEMA} file (not JSON: {exc})", p) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot be read ({exc.strerror or type(exc).__name__})", p) from None
+    if not isinstance(doc, dict):
+        raise ConfigError(
+            f"not a {MOLD_POSE_SCHEMA} file (a JSON {type(doc).__name__}, expected an object)", p
+        )
+    if doc.get("schema") != MOLD_POSE_SCHEMA:
+        raise ConfigError(f"not a {MOLD_POSE_SCHEMA} file (schema {doc.get('schema')!r})", p)
+    values = []
+    for key in ("position", "rotation"):
+        v = doc.get(key)
+        if not (
+            isinstance(v, list)
+            and len(v) == 3
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in v)
+        ):
             raise ConfigError(
-                f"mold pose: expected a {MOLD_POSE_SCHEMA} file or x,y,z[,rx,ry,rz], got {text!r}"
-            ) from None
-        if len(vals) not in (3, 6):
-            raise ConfigError(f"mold pose: expected 3 or 6 numbers, got {text!r}")
-        pos = np.asarray(vals[:3], float)
-        rot = np.asarray((vals + [0.0, 0.0, 0.0])[3:6], float)
-    if not (np.all(np.isfinite(pos)) and np.all(np.isfinite(rot))):
-        raise ConfigError(f"mold pose: expected finite numbers, got {text!r}")
-    return pos, rot
+                f"{MOLD_POSE_SCHEMA} key {key!r} is {v!r}, expected a list of 3 numbers", p
+            )
+        values += v
+    try:
+        pos, rot = parse_pose(",".join(str(x) for x in values))
+    except ValueError as exc:
+        raise ConfigError(f"mold pose: {exc}", p) from None
+    return np.asarray(pos, float), np.asarray(rot, float)
