@@ -120,7 +120,12 @@ def _type_name(tp: Any) -> str:
 def _coerce(value: Any, tp: Any, where: str, path: Path) -> Any:
     rng = range_of(tp)
     if rng is not None:
-        out = _coerce(value, typing.get_args(tp)[0], where, path)
+        try:
+            out = _coerce(value, typing.get_args(tp)[0], where, path)
+        except ConfigError as exc:
+            # NaN, ±inf or a wrong type: the message names the range as an outlier's does
+            inner = str(exc).removeprefix(f"{path}: ")
+            raise ConfigError(f"{inner}; expected {rng.expected()}", path) from None
         items = enumerate(out) if isinstance(out, tuple | list) else [(None, out)]
         for i, v in items:
             if v is None:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 import pandas as pd
@@ -29,6 +29,7 @@ from posedyn_cli.geometry.quaternion import (
 )
 from posedyn_cli.interfaces.subtask import Subtask
 from posedyn_cli.io.trajectory import POSITION_COLUMNS, QUATERNION_COLUMNS, Trajectory
+from posedyn_cli.ranges import Range
 
 #: Nearest demo samples whose adjacent segments are searched for the nearest point.
 _CANDIDATE_SAMPLES = 4
@@ -208,11 +209,19 @@ class MetricSettings:
         the one used.
     """
 
-    contact_force: float = 3.0
-    settle_time: float = 0.5
-    completion_tolerance: float = 0.003
-    coverage_tolerance: float = 0.005
-    max_arc_step: float = 0.01
+    contact_force: Annotated[
+        float, Range(0, 50, "N", "below the UR5e sensor's 50 N range", min_open=True)
+    ] = 3.0
+    settle_time: Annotated[float, Range(0, 60, "s", "a contact settles in seconds")] = 0.5
+    completion_tolerance: Annotated[
+        float, Range(0, 0.1, "m", "a few mm; 10 cm is not at the end", min_open=True)
+    ] = 0.003
+    coverage_tolerance: Annotated[
+        float, Range(0, 0.1, "m", "a few mm; 10 cm is not on the path", min_open=True)
+    ] = 0.005
+    max_arc_step: Annotated[
+        float, Range(0, 1, "m", "samples at most 1 m/s x 1 s apart along the path", min_open=True)
+    ] = 0.01
     completion_axes: str = "contact"
 
     def __post_init__(self) -> None:

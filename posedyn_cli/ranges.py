@@ -78,8 +78,12 @@ class Range:
         """None when ``value`` is in range, else the one-line reason (range and why)."""
         if self.contains(value):
             return None
+        return f"is {value!r}, expected {self.expected()}"
+
+    def expected(self) -> str:
+        """What a value must be, e.g. ``"a number in (0, 5] kg (the UR5e's payload)"``."""
         what = "an integer" if self.integer else "a number"
-        return f"is {value!r}, expected {what} in {self.describe()} ({self.why})"
+        return f"{what} in {self.describe()} ({self.why})"
 
     def check(self, value: Any, name: str) -> float:
         """``value`` as a float when in range.

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from posedyn_cli.io.atomic import atomic_directory, atomic_path
+from posedyn_cli.io.atomic import atomic_directory, atomic_path, staging_marker
 
 
 class _WriteFailedError(RuntimeError):
@@ -26,7 +26,9 @@ def test_failed_file_write_leaves_nothing_and_keeps_the_old_target(tmp_path: Pat
     target.parent.mkdir()
     target.write_text("old")
     with pytest.raises(_WriteFailedError), atomic_path(target) as tmp:
-        assert tmp.parent == target.parent and tmp != target
+        # the temporary keeps the target's name, in a marked staging directory beside it
+        assert tmp.parent.parent == target.parent and tmp.name == target.name
+        assert staging_marker(tmp.parent) is not None
         tmp.write_text("half writ")
         raise _WriteFailedError
     assert target.read_text() == "old"
@@ -57,7 +59,7 @@ def test_failed_directory_write_leaves_nothing_and_keeps_the_old_target(tmp_path
     target.mkdir()
     (target / "metrics.json").write_text("{}")
     with pytest.raises(_WriteFailedError), atomic_directory(target) as tmp:
-        assert tmp.parent == tmp_path and tmp != target
+        assert tmp.parent.parent == tmp_path and staging_marker(tmp.parent) is not None
         (tmp / "run.parquet").write_text("half")
         (tmp / "sub").mkdir()
         (tmp / "sub" / "x").write_text("x")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 from pathlib import Path
@@ -18,35 +19,48 @@ def _dead_pid() -> int:
     return proc.pid
 
 
-def test_clean_stale_removes_only_dead_processes_temporaries_of_that_target(tmp_path) -> None:
+def _staging(parent: Path, pid: int, token: str, target: str, marker: bool = True) -> Path:
+    path = parent / f".posedyn-{pid}-{token}.tmp"
+    path.mkdir()
+    if marker:
+        doc = {"posedyn_staging": 1, "pid": pid, "token": token, "target": target}
+        (path / ".posedyn-staging").write_text(json.dumps(doc))
+    return path
+
+
+def test_clean_stale_removes_only_marked_staging_of_dead_processes(tmp_path) -> None:
     dead, alive = _dead_pid(), os.getppid()
-    names = {
-        f".run.{dead}.abcd_123.tmp": False,
-        f".run.{alive}.abcd_123.tmp": True,
-        f".other.{dead}.abcd_123.tmp": True,
-        f".run.{dead}.tmp": True,
-        "run.tmp": True,
-        f".run.parquet.{dead}.zzzzzzzz.tmp": True,
-    }
-    for n in names:
+    gone = _staging(tmp_path, dead, "abcd_123", "run")
+    kept = [
+        _staging(tmp_path, alive, "abcd_123", "run"),  # a live process's
+        _staging(tmp_path, dead, "zzzzzzzz", "run", marker=False),  # no marker: not ours
+    ]
+    lying = _staging(tmp_path, dead, "yyyyyyyy", "run", marker=False)
+    (lying / ".posedyn-staging").write_text(json.dumps({"posedyn_staging": 1, "pid": 1}))
+    kept.append(lying)  # a marker that names another pid and no token
+    # names a user may give their own files, which the old name-only rule deleted
+    users = [
+        f".run.{dead}.abcd_123.tmp",
+        f".run.old-{dead}",
+        ".results.old-1",
+        ".keep-ref.old-424242",
+    ]
+    for n in users:
         (tmp_path / n).mkdir()
+        (tmp_path / n / "photo.jpg").write_text("mine")
     (tmp_path / "run").mkdir()
-    (tmp_path / f".run.old-{dead}").mkdir()
     removed = clean_stale(tmp_path / "run")
-    assert sorted(p.name for p in removed) == sorted(
-        [f".run.{dead}.abcd_123.tmp", f".run.old-{dead}"]
-    )
-    assert {n for n, keep in names.items() if keep} | {"run"} == {
-        p.name for p in tmp_path.iterdir()
-    }
+    assert removed == [gone] and not gone.exists()
+    assert all(p.is_dir() for p in kept)
+    assert all((tmp_path / n / "photo.jpg").read_text() == "mine" for n in users)
 
 
 def test_clean_stale_puts_back_a_directory_moved_aside_by_a_killed_swap(tmp_path) -> None:
-    old = tmp_path / f".run.old-{_dead_pid()}"
-    old.mkdir()
-    (old / "metrics.json").write_text("{}")
+    staging = _staging(tmp_path, _dead_pid(), "abcdefgh", "run")
+    (staging / ".old").mkdir()
+    (staging / ".old" / "metrics.json").write_text("{}")
     clean_stale(tmp_path / "run")
-    assert (tmp_path / "run" / "metrics.json").read_text() == "{}" and not old.exists()
+    assert (tmp_path / "run" / "metrics.json").read_text() == "{}" and not staging.exists()
 
 
 def test_an_interrupt_during_the_swap_is_raised_after_it(tmp_path, monkeypatch) -> None:

@@ -108,6 +108,7 @@ def test_figures_of_plans_and_runs(inputs, tmp_path) -> None:
     assert res.exit_code == 0, res.output
     names = sorted(p.name for p in out.iterdir())
     assert names == [
+        ".posedyn-output",  # the ownership marker: a later figures -o may replace it whole
         "compare.json",
         "compare.png",
         "fig7-rollouts.json",

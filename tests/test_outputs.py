@@ -132,7 +132,7 @@ def test_reproduce_replaces_only_its_own_directories(inputs, tmp_path, cmd, monk
     _refused(COMMANDS[cmd](inputs, run), 1, "notes.txt", tmp_path)
     (tmp_path / "file").write_text("mine")
     _refused(COMMANDS[cmd](inputs, tmp_path / "file"), 2, "is a file", tmp_path)
-    _refused(COMMANDS[cmd](inputs, inputs["demo2"].parent), 2, "is or holds the input", tmp_path)
+    _refused(COMMANDS[cmd](inputs, inputs["demo2"].parent), 2, "holds the input", tmp_path)
     monkeypatch.chdir(out)
     _refused(COMMANDS[cmd](inputs, Path(".")), 2, "current directory", tmp_path)
     _refused(COMMANDS[cmd](inputs, Path("..")), 2, "current directory", tmp_path)

@@ -8,6 +8,7 @@ and both pool workers exist. The runs that must complete use the first 3 s of th
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -86,10 +87,11 @@ def _running(pid: int) -> bool:
 
 
 def _temporaries(parent: Path) -> list[str]:
+    """posedyn's staging directories and output locks in ``parent``."""
     return sorted(
         p.name
         for p in parent.iterdir()
-        if p.name.startswith(".") and (p.name.endswith(".tmp") or ".old-" in p.name)
+        if p.name.startswith(".") and (p.name.endswith((".tmp", ".posedyn-lock")))
     )
 
 
@@ -114,7 +116,7 @@ def _start_long_run(out: Path) -> tuple[subprocess.Popen, list[int]]:
     while time.monotonic() < end:
         assert proc.poll() is None, proc.communicate()
         kids = _children(proc.pid)
-        if len(kids) == 2 and any(f".{proc.pid}." in n for n in _temporaries(out.parent)):
+        if len(kids) == 2 and any(f".posedyn-{proc.pid}-" in n for n in _temporaries(out.parent)):
             return proc, kids
         time.sleep(0.05)
     proc.kill()
@@ -169,15 +171,18 @@ def test_a_killed_run_leaves_no_worker_and_the_rerun_cleans_up(demo: Path, tmp_p
     proc.communicate(timeout=DEADLINE)
     assert proc.returncode == -signal.SIGKILL
     assert _wait_gone(workers) == []  # the workers die with their parent
-    stale = _temporaries(tmp_path)
-    assert stale and all(f".{proc.pid}." in n for n in stale) and not out.exists()
-    # another process's live temporary of the same output is not touched
-    live = tmp_path / f".reps.{os.getppid()}.abcdefgh.tmp"
+    stale = [n for n in _temporaries(tmp_path) if n.endswith(".tmp")]
+    assert stale and all(n.startswith(f".posedyn-{proc.pid}-") for n in stale)
+    assert not out.exists()
+    # another process's live staging directory beside the output is not touched
+    live = tmp_path / f".posedyn-{os.getppid()}-abcdefgh.tmp"
     live.mkdir()
+    marker = {"posedyn_staging": 1, "pid": os.getppid(), "token": "abcdefgh", "target": "reps"}
+    (live / ".posedyn-staging").write_text(json.dumps(marker))
     res = CliRunner().invoke(cli, _args(demo, out, "--repeats", "2", "--jobs", "2"))
     assert res.exit_code == 0, res.output
     assert _temporaries(tmp_path) == [live.name]
-    assert sorted(p.name for p in out.iterdir()) == ["rep-00", "rep-01", "repeats.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".posedyn-output", "rep-00", "rep-01", "repeats.json"]
 
 
 def test_an_error_after_a_signal_counts_as_interrupted(monkeypatch, tmp_path) -> None:

@@ -172,7 +172,9 @@ def test_release_dwell_in_the_pipeline_table(tmp_path) -> None:
     assert (params.enter_force_y, params.release_force_x, params.release_force_y) == (8, 4, 2)
     bad = tmp_path / "bad.toml"
     bad.write_text("[supervisor]\nrelease_dwell = -0.1\n")
-    with pytest.raises(ConfigError, match=r"\[supervisor\]: release_dwell must be >= 0"):
+    with pytest.raises(
+        ConfigError, match=r"supervisor\.release_dwell is -0\.1, expected a number in \[0, 10\] s"
+    ):
         section(load_pipeline(bad), "supervisor", SupervisorParams)
     bad.write_text('[supervisor]\nrelease_dwell = "long"\n')
     with pytest.raises(ConfigError, match="supervisor.release_dwell must be a number"):

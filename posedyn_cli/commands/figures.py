@@ -17,7 +17,8 @@ import click
     "output",
     required=True,
     type=click.Path(file_okay=False, path_type=Path),
-    help="Directory for the figures (created if missing).",
+    help="Directory for the figures: a new or empty one, or one posedyn figures wrote "
+    "(replaced whole).",
 )
 @click.option(
     "--demo",

@@ -13,8 +13,20 @@ in (eq. 2 moves the flange-sensor reading to {B}: see
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import numpy as np
+
+from posedyn_cli.ranges import Range
+
+#: Virtual mass of an admittance: a hand or a force moves anything from 1 g to 1 t.
+MASS = Range(1e-3, 1e3, "kg", "a virtual mass a hand or a force moves, 1 g to 1 t")
+#: Virtual damping: at most 1e5 N·s/m (a 50 N force then moves the tool at 0.5 mm/s).
+DAMPING = Range(0, 1e5, "N·s/m", "50 N then moves the tool at 0.5 mm/s")
+#: The same on the six axes (kg·m² and N·m·s/rad on the angular ones).
+MASS6 = Range(1e-3, 1e3, "kg", "a virtual mass a hand moves, 1 g to 1 t (kg·m² on rx..rz)")
+DAMPING6 = Range(0, 1e5, "N·s/m", "50 N then moves the tool at 0.5 mm/s (N·m·s/rad on rx..rz)")
+Six = tuple[float, float, float, float, float, float]
 
 
 @dataclass(frozen=True)
@@ -29,8 +41,8 @@ class AdmittanceParams:
         N·s/m and N·m·s/rad.
     """
 
-    mass: tuple[float, float, float, float, float, float] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
-    damping: tuple[float, float, float, float, float, float] = (0.3, 0.3, 0.3, 0.03, 0.03, 0.03)
+    mass: Annotated[Six, MASS6] = (1.0, 1.0, 1.0, 1.0, 1.0, 1.0)
+    damping: Annotated[Six, DAMPING6] = (0.3, 0.3, 0.3, 0.03, 0.03, 0.03)
 
     def __post_init__(self) -> None:
         if len(self.mass) != 6 or len(self.damping) != 6:
@@ -67,8 +79,8 @@ class Admittance6D:
 class Admittance1DParams:
     """Mass (kg) and damping (N·s/m) of the 1-D admittance B (paper: m = 1, b = 0.3)."""
 
-    mass: float = 1.0
-    damping: float = 0.3
+    mass: Annotated[float, MASS] = 1.0
+    damping: Annotated[float, DAMPING] = 0.3
 
     def __post_init__(self) -> None:
         if not (self.mass > 0 and self.damping >= 0):

@@ -59,6 +59,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Annotated
+
+from posedyn_cli.control.admittance import DAMPING, MASS
+from posedyn_cli.ranges import Range
 
 #: The steps of eq. 16 that ``[control.admittance_c] discretisation`` names.
 DISCRETISATIONS = ("implicit", "explicit")
@@ -81,10 +85,14 @@ class AdmittanceCParams:
         Step of eq. 16: backward Euler (default) or eq. 17's explicit Euler as printed.
     """
 
-    mass: float = 1.0
-    damping: float = 80.0
-    stiffness: float = 10.0
-    max_speed: float = 0.05
+    mass: Annotated[float, MASS] = 1.0
+    damping: Annotated[float, DAMPING] = 80.0
+    stiffness: Annotated[
+        float, Range(0, 1e5, "N/m", "k_f e: 50 N at 0.5 mm of accumulated correction")
+    ] = 10.0
+    max_speed: Annotated[
+        float, Range(0, 1, "m/s", "the UR5e's TCP speed is at most 1 m/s", min_open=True)
+    ] = 0.05
     discretisation: str = "implicit"
 
     def __post_init__(self) -> None:

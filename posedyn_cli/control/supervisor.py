@@ -57,12 +57,14 @@ speed limit is reported by the robot (``SimulationError``) and handled by the ca
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import numpy as np
 
 from posedyn_cli.geometry.vector import norm
 from posedyn_cli.interfaces.events import Event
 from posedyn_cli.interfaces.subtask import Subtask
+from posedyn_cli.ranges import Range
 
 # the states under short names
 REACH = Subtask.REACH
@@ -73,6 +75,25 @@ INCOMPLETE = Subtask.INCOMPLETE
 ABORTED = Subtask.ABORTED
 
 TERMINAL = (DONE, INCOMPLETE, ABORTED)
+
+
+#: The UR5e's built-in force/torque sensor range (S_in), N (UR5e datasheet).
+UR_SENSOR_FORCE = 50.0
+#: The largest force range of the sensors the cells model for S_out (the realistic cell's
+#: external ATI Mini45-class sensor), N; the ideal cell's S_out reads the UR5e's 50 N.
+OUTER_SENSOR_FORCE = 145.0
+
+_THRESHOLD = Range(
+    0, UR_SENSOR_FORCE, "N", "a switching force within the UR5e sensor's 50 N range", min_open=True
+)
+_ALPHA = Range(0, 2, "1", "a share of the demo's force (paper 0.18 and 1)", min_open=True)
+_CONTACT_STOP = Range(
+    0,
+    OUTER_SENSOR_FORCE,
+    "N",
+    "at most the range of S_out, which reads it: 145 N (ATI Mini45 class), UR5e 50 N",
+    min_open=True,
+)
 
 
 @dataclass(frozen=True)
@@ -124,23 +145,33 @@ class SupervisorParams:
         before the run ends as incomplete, s.
     """
 
-    enter_force_y: float = 8.0
-    enter_force_x: float | None = None
-    release_force_x: float = 4.0
-    release_force_y: float = 2.0
-    release_dwell: float = 0.4
-    contact_force: float = 3.0
-    done_distance: float = 0.003
-    reach_alpha: float = 0.18
-    execute_alpha: float = 1.0
-    reach_force_floor: float = 4.5
+    enter_force_y: Annotated[float, _THRESHOLD] = 8.0
+    enter_force_x: Annotated[float | None, _THRESHOLD] = None
+    release_force_x: Annotated[float, _THRESHOLD] = 4.0
+    release_force_y: Annotated[float, _THRESHOLD] = 2.0
+    release_dwell: Annotated[float, Range(0, 10, "s", "a hand lets go within seconds")] = 0.4
+    contact_force: Annotated[float, _THRESHOLD] = 3.0
+    done_distance: Annotated[
+        float, Range(0, 0.1, "m", "a few mm; 10 cm is not at the end", min_open=True)
+    ] = 0.003
+    reach_alpha: Annotated[float, _ALPHA] = 0.18
+    execute_alpha: Annotated[float, _ALPHA] = 1.0
+    reach_force_floor: Annotated[
+        float, Range(0, UR_SENSOR_FORCE, "N", "within the UR5e sensor's 50 N range; 0: off")
+    ] = 4.5
     interaction_wrench: str = "operator"
     interaction_frame: str = "E"
-    max_contact_force: float = 50.0
-    max_desired_force: float | None = None
-    stall_time: float = 10.0
-    stall_progress: float = 1.0
-    settle_time: float = 3.0
+    max_contact_force: Annotated[float, _CONTACT_STOP] = 50.0
+    max_desired_force: Annotated[float | None, _CONTACT_STOP] = None
+    stall_time: Annotated[
+        float, Range(0, 600, "s", "a stop that waits 10 minutes is no stop", min_open=True)
+    ] = 10.0
+    stall_progress: Annotated[
+        float, Range(0, 1e4, "1", "demo samples: a few; 1e4 is minutes of a demo", min_open=True)
+    ] = 1.0
+    settle_time: Annotated[float, Range(0, 60, "s", "an arm settles in seconds", min_open=True)] = (
+        3.0
+    )
 
     def __post_init__(self) -> None:
         if self.interaction_wrench not in ("operator", "inner"):

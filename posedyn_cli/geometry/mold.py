@@ -28,6 +28,7 @@ from __future__ import annotations
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Annotated
 
 import numpy as np
 import trimesh
@@ -38,6 +39,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from posedyn_cli.errors import DataError
+from posedyn_cli.ranges import Range
 
 #: Numbers of nearest centroids tried in turn for the queries not yet proven complete.
 _K_TIERS = (8, 32)
@@ -61,8 +63,14 @@ class MoldConfig:
     """
 
     stl: str
-    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rotation: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    position: Annotated[
+        tuple[float, float, float],
+        Range(-2, 2, "m", "a mold within reach of a UR5e (0.85 m) mounted at {B}"),
+    ] = (0.0, 0.0, 0.0)
+    rotation: Annotated[
+        tuple[float, float, float],
+        Range(-np.pi, np.pi, "rad", "a rotation vector of at most pi rad"),
+    ] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if not all(np.isfinite(self.position)):

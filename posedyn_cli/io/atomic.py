@@ -1,9 +1,15 @@
-"""Atomic file and directory writes: write to a temporary sibling, then rename.
+"""Atomic file and directory writes: write into a marked staging directory, then rename.
 
-Temporary siblings are named ``.<name>.<pid>.<random>.tmp`` (and, while a directory is
-being swapped, the old one ``.<name>.old-<pid>``), so that the temporaries a killed
-process left behind (SIGKILL runs no clean-up) can be recognised: :func:`clean_stale`
-removes those of one target whose process is dead, and every atomic write calls it first.
+Every write stages its result in a directory beside the target named
+``.posedyn-<pid>-<token>.tmp`` (``token``: 8 random characters) that holds a marker file,
+``.posedyn-staging``, naming that pid, token and the target. A result is renamed out of it
+onto the target, and the staging directory removed. While a directory is being swapped the
+old one waits inside the staging directory too (``.old``).
+
+The temporaries a killed process left behind (SIGKILL runs no clean-up) are found by
+:func:`clean_stale`: only directories whose name *and* marker both say they are posedyn's
+staging of a process that no longer runs, so no file of the user can match. Every atomic
+write calls it first.
 
 The renames that put a result in place run as a critical section: a signal handler that
 calls :func:`defer_if_critical` (the ``posedyn`` command's does) has its exception raised
@@ -13,14 +19,20 @@ only once the renames are done, so an interrupt never leaves the target missing.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import re
 import shutil
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from posedyn_cli.errors import DataError
+
+#: The marker file inside every staging directory.
+STAGING_MARKER = ".posedyn-staging"
+_STAGING_RE = re.compile(r"\.posedyn-(\d+)-([a-z0-9_]{8})\.tmp")
+_OLD = ".old"
 
 _critical_depth = 0
 _deferred: BaseException | None = None
@@ -59,15 +71,6 @@ def _critical() -> Iterator[None]:
         raise exc
 
 
-def _temp_re(name: str) -> re.Pattern[str]:
-    # tempfile's random part: 8 characters of [a-z0-9_]
-    return re.compile(rf"\.{re.escape(name)}\.(\d+)\.[a-z0-9_]{{8}}\.tmp")
-
-
-def _old_re(name: str) -> re.Pattern[str]:
-    return re.compile(rf"\.{re.escape(name)}\.old-(\d+)")
-
-
 def _pid_alive(pid: int) -> bool:
     if pid == os.getpid():
         return True
@@ -87,36 +90,74 @@ def _remove(path: Path) -> None:
         path.unlink(missing_ok=True)
 
 
-def clean_stale(target: str | Path) -> list[Path]:
-    """Remove the temporaries of ``target`` that a dead posedyn process left behind.
+def staging_marker(path: Path) -> dict | None:
+    """The marker of posedyn's staging directory ``path``; None if it is not one.
 
-    Only entries beside ``target`` whose names match posedyn's own patterns for this very
-    target and whose embedded pid is no running process are touched. An old directory
-    that was moved aside while the target was missing (the process died between the two
-    renames of a swap) is moved back instead of removed.
+    A staging directory is a real directory (not a symlink) named
+    ``.posedyn-<pid>-<token>.tmp`` holding a ``.posedyn-staging`` file whose JSON names the
+    same pid and token.
+    """
+    m = _STAGING_RE.fullmatch(path.name)
+    if m is None or path.is_symlink() or not path.is_dir():
+        return None
+    marker = path / STAGING_MARKER
+    try:
+        if marker.is_symlink() or not marker.is_file() or marker.stat().st_size > 4096:
+            return None
+        doc = json.loads(marker.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    if (
+        not isinstance(doc, dict)
+        or doc.get("posedyn_staging") != 1
+        or doc.get("pid") != int(m.group(1))
+        or doc.get("token") != m.group(2)
+        or not isinstance(doc.get("target"), str)
+    ):
+        return None
+    return doc
+
+
+def _new_staging(parent: Path, target: str) -> Path:
+    staging = Path(tempfile.mkdtemp(prefix=f".posedyn-{os.getpid()}-", suffix=".tmp", dir=parent))
+    token = _STAGING_RE.fullmatch(staging.name)
+    if token is None:  # tempfile's random part is 8 characters of [a-z0-9_]
+        staging.rmdir()
+        raise RuntimeError(f"unexpected temporary name {staging.name}")
+    doc = {"posedyn_staging": 1, "pid": os.getpid(), "token": token.group(2), "target": target}
+    (staging / STAGING_MARKER).write_text(json.dumps(doc) + "\n")
+    return staging
+
+
+def clean_stale(target: str | Path) -> list[Path]:
+    """Remove the staging directories that dead posedyn processes left beside ``target``.
+
+    Only entries of ``target``'s directory that :func:`staging_marker` recognises, whose
+    process no longer runs, are touched. An old directory that was moved aside while its
+    target was missing (the process died between the two renames of a swap) is moved
+    back instead of removed.
 
     Returns
     -------
     list of Path
-        The entries removed or restored.
+        The staging directories removed.
     """
-    target = Path(target)
-    parent = target.parent
+    parent = Path(target).parent
     if not parent.is_dir():
         return []
-    temp, old = _temp_re(target.name), _old_re(target.name)
     done = []
     with os.scandir(parent) as entries:
-        names = [e.name for e in entries]
+        names = [e.name for e in entries if _STAGING_RE.fullmatch(e.name)]
     for name in names:
-        m = temp.fullmatch(name) or old.fullmatch(name)
-        if m is None or _pid_alive(int(m.group(1))):
-            continue
         path = parent / name
-        if m.re is old and not os.path.lexists(target):
-            os.replace(path, target)
-        else:
-            _remove(path)
+        doc = staging_marker(path)
+        if doc is None or _pid_alive(int(doc["pid"])):
+            continue
+        name_ok = "/" not in doc["target"] and doc["target"] not in ("", ".", "..")
+        old, dest = path / _OLD, parent / doc["target"]
+        if name_ok and old.is_dir() and not old.is_symlink() and not os.path.lexists(dest):
+            os.replace(old, dest)
+        _remove(path)
         done.append(path)
     return done
 
@@ -144,9 +185,11 @@ def check_writable_target(target: Path) -> None:
 
 @contextlib.contextmanager
 def atomic_path(target: str | Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``target``; rename it onto ``target`` on success.
+    """Yield a temporary path for ``target``; rename it onto ``target`` on success.
 
-    On any exception the temporary file is removed and ``target`` is left untouched.
+    The temporary path has ``target``'s name, inside a marked staging directory beside it
+    (see the module docstring). On any exception the staging directory is removed and
+    ``target`` is left untouched.
 
     Raises
     ------
@@ -157,20 +200,17 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     check_writable_target(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     clean_stale(target)
-    fd, tmp = tempfile.mkstemp(
-        prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp", dir=target.parent
-    )
-    os.close(fd)
-    tmp_path = Path(tmp)
+    staging = _new_staging(target.parent, target.name)
+    tmp_path = staging / target.name
     try:
-        # mkstemp creates 0600; give the result the mode an ordinary open() would
-        os.chmod(tmp_path, 0o666 & ~_umask())
         yield tmp_path
+        if tmp_path.exists():
+            # mkstemp-like writers create 0600; give the result an ordinary open()'s mode
+            os.chmod(tmp_path, 0o666 & ~_umask())
         with _critical():
             os.replace(tmp_path, target)
-    except BaseException:
-        tmp_path.unlink(missing_ok=True)
-        raise
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
 
 
 class StagedDirectory:
@@ -191,19 +231,29 @@ class StagedDirectory:
 
 
 @contextlib.contextmanager
-def staged_directory(target: str | Path) -> Iterator[StagedDirectory]:
+def staged_directory(
+    target: str | Path, finish: Callable[[Path], None] | None = None
+) -> Iterator[StagedDirectory]:
     """Yield a :class:`StagedDirectory`; on success it replaces its ``target`` whole.
 
+    Parameters
+    ----------
+    target : path-like
+        Where the directory goes.
+    finish : callable, optional
+        Called with the filled directory just before it is renamed into place (e.g. to
+        write its ownership marker, :func:`posedyn_cli.io.outputs.mark_output`).
+
     An existing target directory is moved aside, the new one renamed into place and the
-    old one removed; on failure the target is left as it was and the temporary directory
+    old one removed; on failure the target is left as it was and the staging directory
     is removed.
     """
     target = Path(target)
     target.parent.mkdir(parents=True, exist_ok=True)
     clean_stale(target)
-    tmp = Path(
-        tempfile.mkdtemp(prefix=f".{target.name}.{os.getpid()}.", suffix=".tmp", dir=target.parent)
-    )
+    staging = _new_staging(target.parent, target.name)
+    tmp = staging / target.name
+    tmp.mkdir()
     staged = StagedDirectory(tmp, target)
     try:
         os.chmod(tmp, 0o777 & ~_umask())
@@ -211,30 +261,40 @@ def staged_directory(target: str | Path) -> Iterator[StagedDirectory]:
         dest = staged.target
         if dest.parent.resolve() != target.parent.resolve():
             raise ValueError(f"staged directory retargeted off its directory: {dest}")
+        if finish is not None:
+            finish(tmp)
         if dest != target:
             clean_stale(dest)
-        old = dest.with_name(f".{dest.name}.old-{os.getpid()}") if dest.exists() else None
-        try:
-            with _critical():
-                if old is not None:
-                    os.replace(dest, old)
+            _retarget(staging, dest.name)
+        old = staging / _OLD if os.path.lexists(dest) else None
+        with _critical():
+            if old is not None:
+                os.replace(dest, old)
+            try:
                 os.replace(tmp, dest)
-        finally:
-            if old is not None and os.path.lexists(dest):
-                shutil.rmtree(old, ignore_errors=True)
-            elif old is not None and old.exists():  # the second rename failed: put it back
-                os.replace(old, dest)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+            except BaseException:
+                if old is not None:  # the second rename failed: put the old one back
+                    os.replace(old, dest)
+                raise
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+def _retarget(staging: Path, name: str) -> None:
+    marker = staging / STAGING_MARKER
+    doc = json.loads(marker.read_text())
+    doc["target"] = name
+    marker.write_text(json.dumps(doc) + "\n")
 
 
 @contextlib.contextmanager
-def atomic_directory(target: str | Path) -> Iterator[Path]:
+def atomic_directory(
+    target: str | Path, finish: Callable[[Path], None] | None = None
+) -> Iterator[Path]:
     """Yield a temporary directory beside ``target``; it replaces ``target`` on success.
 
     An existing ``target`` directory is replaced whole; on failure it is left as it was and
-    the temporary directory is removed.
+    the temporary directory is removed. ``finish`` as in :func:`staged_directory`.
     """
-    with staged_directory(target) as staged:
+    with staged_directory(target, finish) as staged:
         yield staged.path

@@ -42,8 +42,9 @@ A run directory holds four files:
 ``run.rrd``
     The Rerun recording (:mod:`posedyn_cli.viz.rerun_log`).
 
-:func:`write_run_dir` writes all four into a temporary sibling directory and renames it
-into place, so an interrupted run leaves no half-written directory.
+:func:`write_run_dir` writes all four, and the ownership marker ``.posedyn-output`` of kind
+``run`` (:mod:`posedyn_cli.io.markers`), into a staging directory and renames it into
+place, so an interrupted run leaves no half-written directory.
 """
 
 from __future__ import annotations
@@ -70,6 +71,7 @@ from posedyn_cli.interfaces.events import Event as Event
 from posedyn_cli.interfaces.subtask import SUBTASK_NAMES as SUBTASK_NAMES
 from posedyn_cli.interfaces.subtask import Subtask as Subtask
 from posedyn_cli.io.atomic import atomic_directory
+from posedyn_cli.io.markers import marker_writer
 from posedyn_cli.io.trajectory import (
     POSE_COLUMNS,
     WRENCH_COLUMNS,
@@ -380,7 +382,7 @@ def write_run_dir(
         "real_time_factor": _json_safe(rtf),
     }
     target = Path(path)
-    with atomic_directory(target) as tmp:
+    with atomic_directory(target, marker_writer("run")) as tmp:
         all_fields = {k: dict(v) for k, v in _RUN_FIELDS.items()}
         all_fields.update(
             {

@@ -9,10 +9,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
 
 from posedyn_cli.interfaces.robot import ToolGeometry
+from posedyn_cli.ranges import Range
 
 Six = tuple[float, float, float, float, float, float]
+
+#: The UR5e's payload, kg (UR5e datasheet).
+UR5E_PAYLOAD = 5.0
+#: The UR5e's built-in force/torque sensor range: force N, torque N·m (UR5e datasheet).
+UR5E_SENSOR_FORCE = 50.0
+UR5E_SENSOR_TORQUE = 10.0
+
+_TOOL_OFFSET = Range(
+    0, 0.5, "m", "a hand-held tool stack on the flange, well inside the UR5e's 0.85 m reach"
+)
+_SETTLE = Range(0, 60, "s", "a landing settles in seconds; a minute is the most a demo waits")
 
 
 @dataclass(frozen=True)
@@ -58,29 +71,87 @@ class CellConfig:
         Damping λ of the damped-least-squares IK (``JᵀJ + λ²I``), m.
     """
 
-    timestep: float
-    control_period: float
-    kp: Six
-    kv: Six
-    noise_force: float
-    noise_torque: float
-    friction: float
-    solref: tuple[float, float]
-    solimp: tuple[float, float, float]
-    hfield_cell: float
-    tip_radius: float
-    inner_sensor: float
-    handle: float
-    outer_sensor: float
-    tip: float
-    handle_mass: float
-    tool_mass: float
-    pad_stiffness: float
-    pad_damping: float
-    pad_travel: float
-    pad_mass: float
-    max_contact_force: float
-    ik_damping: float
+    timestep: Annotated[
+        float, Range(1e-4, 1e-2, "s", "what MuJoCo integrates stably for this arm and tool")
+    ]
+    control_period: Annotated[
+        float,
+        Range(
+            1e-4, 0.1, "s", "from the physics step's floor to a 10 Hz loop (UR e-series 0.002 s)"
+        ),
+    ]
+    kp: Annotated[
+        Six,
+        Range(0, 1e6, "N·m/rad", "a stiff joint servo; UR5e joints hold 150 N·m", min_open=True),
+    ]
+    kv: Annotated[
+        Six, Range(0, 1e5, "N·m·s/rad", "joint servo damping (MuJoCo integrates it implicitly)")
+    ]
+    noise_force: Annotated[
+        float, Range(0, UR5E_SENSOR_FORCE, "N", "below the UR5e sensor's 50 N range")
+    ]
+    noise_torque: Annotated[
+        float, Range(0, UR5E_SENSOR_TORQUE, "N·m", "below the UR5e sensor's 10 N·m range")
+    ]
+    friction: Annotated[
+        float, Range(0, 2, "1", "dry sliding friction of a tool on a mold lies below ~1.5")
+    ]
+    solref: tuple[
+        Annotated[
+            float,
+            Range(0, 1, "s", "MuJoCo contact time constant; a second is no contact", min_open=True),
+        ],
+        Annotated[float, Range(0, 10, "1", "MuJoCo contact damping ratio", min_open=True)],
+    ]
+    solimp: tuple[
+        Annotated[float, Range(0, 1, "1", "MuJoCo impedance d0", min_open=True, max_open=True)],
+        Annotated[float, Range(0, 1, "1", "MuJoCo impedance dwidth", min_open=True, max_open=True)],
+        Annotated[
+            float, Range(0, 0.1, "m", "the contact's soft onset, a tip's size", min_open=True)
+        ],
+    ]
+    hfield_cell: Annotated[
+        float,
+        Range(
+            1e-3,
+            0.05,
+            "m",
+            "1 mm samples a 1.7 m square (the UR5e's reach both ways) to 2.9 M heights",
+        ),
+    ]
+    tip_radius: Annotated[float, Range(1e-3, 0.05, "m", "a rounded tool tip, 1 mm to 5 cm")]
+    inner_sensor: Annotated[float, _TOOL_OFFSET]
+    handle: Annotated[float, _TOOL_OFFSET]
+    outer_sensor: Annotated[float, _TOOL_OFFSET]
+    tip: Annotated[float, _TOOL_OFFSET]
+    handle_mass: Annotated[
+        float, Range(0.01, UR5E_PAYLOAD, "kg", "10 g up to the UR5e's 5 kg payload")
+    ]
+    tool_mass: Annotated[
+        float, Range(0.01, UR5E_PAYLOAD, "kg", "10 g up to the UR5e's 5 kg payload")
+    ]
+    pad_stiffness: Annotated[
+        float,
+        Range(1, 1e6, "N/m", "a soft pad to a near-rigid tool (init-pipeline's is 5e4 N/m)"),
+    ]
+    pad_damping: Annotated[float, Range(0, 1e4, "N·s/m", "the pad's damper")]
+    pad_travel: Annotated[
+        float, Range(0, 0.05, "m", "a compliant pad's stroke, up to 5 cm", min_open=True)
+    ]
+    pad_mass: Annotated[float, Range(1e-3, UR5E_PAYLOAD, "kg", "1 g up to the UR5e's 5 kg payload")]
+    max_contact_force: Annotated[
+        float,
+        Range(
+            0,
+            180,
+            "N",
+            "the cell's 150 N·m shoulder and elbow press 176 N at the UR5e's 0.85 m reach",
+            min_open=True,
+        ),
+    ]
+    ik_damping: Annotated[
+        float, Range(0, 1, "m", "DLS damping; 1 m swamps a 0.85 m arm's Jacobian", min_open=True)
+    ]
 
     def __post_init__(self) -> None:
         if not (0 < self.timestep <= self.control_period < math.inf):
@@ -108,6 +179,10 @@ class CellConfig:
             self.handle_mass > 0 and self.tool_mass > 0 and 0 < self.max_contact_force < math.inf
         ):
             raise ValueError("handle_mass, tool_mass and max_contact_force must be finite and > 0")
+        if self.handle_mass + self.tool_mass + self.pad_mass > UR5E_PAYLOAD:
+            raise ValueError(
+                "handle_mass + tool_mass + pad_mass must be at most the UR5e's 5 kg payload"
+            )
         if not 0 < self.ik_damping < math.inf:
             # the damped least squares solves (J Jᵀ + λ² I) by Cholesky: λ = 0 fails at a
             # singular arm pose
@@ -147,15 +222,26 @@ class OperatorConfig:
         Relative RMS variation of the stroke speed (0.15 = ±15 %), slow.
     """
 
-    stiffness: float
-    damping: float
-    rot_stiffness: float
-    rot_damping: float
-    axial_damping: float
-    max_force: float
-    tremor_amplitude: float
-    tremor_frequency: float
-    speed_variation: float
+    stiffness: Annotated[
+        float,
+        Range(
+            0, 1e4, "N/m", "a human arm: 0.2-1 kN/m relaxed, a few kN/m braced (Mussa-Ivaldi 1985)"
+        ),
+    ]
+    damping: Annotated[
+        float, Range(0, 500, "N·s/m", "a human arm's viscosity is 5-30 N·s/m (Tsuji 1995)")
+    ]
+    rot_stiffness: Annotated[float, Range(0, 200, "N·m/rad", "a hand's wrist stiffness")]
+    rot_damping: Annotated[float, Range(0, 50, "N·m·s/rad", "a hand's wrist damping")]
+    axial_damping: Annotated[float, Range(0, 500, "N·s/m", "as the translational damping")]
+    max_force: Annotated[float, Range(0, 200, "N", "a hand's push or pull on a handle")]
+    tremor_amplitude: Annotated[
+        float, Range(0, 0.01, "m", "physiological tremor is well below 1 mm; 1 cm is pathological")
+    ]
+    tremor_frequency: Annotated[float, Range(0, 30, "Hz", "physiological tremor lies at 8-12 Hz")]
+    speed_variation: Annotated[
+        float, Range(0, 0.5, "1", "a relative RMS: the stroke must keep moving", max_open=True)
+    ]
 
     def __post_init__(self) -> None:
         vals = (
@@ -196,12 +282,24 @@ class StrokeConfig:
         Smallest allowed distance of the stroke from the mold's edge, m.
     """
 
-    waypoints: list[tuple[float, float]]
-    speed: float
-    press_force: float
-    settle_time: float
-    start_height: float
-    edge_margin: float
+    waypoints: list[
+        Annotated[
+            tuple[float, float],
+            Range(-1.7, 1.7, "m", "within twice the UR5e's 0.85 m reach of the mold origin"),
+        ]
+    ]
+    speed: Annotated[
+        float,
+        Range(
+            1e-3, 1, "m/s", "up to the UR5e's 1 m/s TCP speed; below 1 mm/s a stroke runs for hours"
+        ),
+    ]
+    press_force: Annotated[
+        float, Range(0, UR5E_SENSOR_FORCE, "N", "the UR5e sensor's 50 N range", min_open=True)
+    ]
+    settle_time: Annotated[float, _SETTLE]
+    start_height: Annotated[float, Range(0, 0.1, "m", "start near the surface: a fall tunnels")]
+    edge_margin: Annotated[float, Range(0, 0.5, "m", "a margin inside a mold within reach")]
 
     def __post_init__(self) -> None:
         if len(self.waypoints) < 2:
@@ -231,11 +329,23 @@ class Demo2Config:
         Start this far above the reference along the tool axis, m.
     """
 
-    force_knots: list[tuple[float, float]]
-    jitter: float
-    jitter_frequency: float
-    settle_time: float
-    start_gap: float
+    force_knots: list[
+        tuple[
+            Annotated[float, Range(0, 1, "1", "a fraction of the reference's duration")],
+            Annotated[
+                float,
+                Range(0, UR5E_SENSOR_FORCE, "N", "the UR5e sensor's 50 N range", min_open=True),
+            ],
+        ]
+    ]
+    jitter: Annotated[
+        float, Range(0, UR5E_SENSOR_FORCE, "N", "an RMS below the UR5e sensor's 50 N range")
+    ]
+    jitter_frequency: Annotated[
+        float, Range(0, 50, "Hz", "a hand's force varies below ~10 Hz", min_open=True)
+    ]
+    settle_time: Annotated[float, _SETTLE]
+    start_gap: Annotated[float, Range(0, 0.1, "m", "start near the reference: a fall tunnels")]
 
     def __post_init__(self) -> None:
         if len(self.force_knots) < 2:

@@ -19,8 +19,31 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Annotated
+
+from posedyn_cli.ranges import Range
 
 Three = tuple[float, float, float]
+
+_FORCE_NOISE = Range(0, 50, "N", "below the UR5e built-in sensor's 50 N range")
+_TORQUE_NOISE = Range(0, 10, "N·m", "below the UR5e built-in sensor's 10 N·m range")
+_FORCE_DRIFT = Range(0, 50, "N/√s", "an offset walk of at most the 50 N range per √s")
+_TORQUE_DRIFT = Range(0, 10, "N·m/√s", "an offset walk of at most the 10 N·m range per √s")
+_SENSOR_RANGE = Range(
+    0,
+    1e6,
+    "N",
+    "1e6: an ideal sensor that does not saturate; real ones: 50 N (UR5e) to a few kN",
+    min_open=True,
+)
+_TORQUE_RANGE = Range(
+    0,
+    1e6,
+    "N·m",
+    "1e6: an ideal sensor that does not saturate; real ones: 5 N·m (ATI Mini45) up",
+    min_open=True,
+)
+_CALIBRATION = Range(0, 0.02, "m", "a registration or TCP error of at most 2 cm (one sigma)")
 
 
 def _finite_nonneg(obj: object, names: tuple[str, ...]) -> None:
@@ -57,11 +80,18 @@ class ServoConfig:
     """
 
     mode: str = "servoj"
-    lookahead_time: float = 0.1
-    gain: float = 300.0
-    servo_period: float = 0.002
-    latency_periods: int = 1
-    compute_delay: float = 0.0
+    lookahead_time: Annotated[float, Range(0.03, 0.2, "s", "ur_rtde's servoJ range")] = 0.1
+    gain: Annotated[float, Range(100, 2000, "1", "ur_rtde's servoJ range")] = 300.0
+    servo_period: Annotated[float, Range(1e-4, 0.1, "s", "UR e-series 0.002 s, CB3 0.008 s")] = (
+        0.002
+    )
+    latency_periods: Annotated[
+        int,
+        Range(0, 1000, "1", "RTDE: one or two periods; 1000 to study long delays", integer=True),
+    ] = 1
+    compute_delay: Annotated[
+        float, Range(0, 1, "s", "a planner step's compute time (the paper's: 0.019 s)")
+    ] = 0.0
 
     def __post_init__(self) -> None:
         if self.mode not in ("servoj", "servol", "ideal"):
@@ -102,15 +132,17 @@ class SensorConfig:
     """
 
     name: str = "ideal"
-    force_noise: float = 0.0
-    torque_noise: float = 0.0
-    force_bias: float = 0.0
-    torque_bias: float = 0.0
-    force_drift: float = 0.0
-    torque_drift: float = 0.0
-    cutoff_hz: float = 0.0
-    force_range: float = 1e6
-    torque_range: float = 1e6
+    force_noise: Annotated[float, _FORCE_NOISE] = 0.0
+    torque_noise: Annotated[float, _TORQUE_NOISE] = 0.0
+    force_bias: Annotated[float, _FORCE_NOISE] = 0.0
+    torque_bias: Annotated[float, _TORQUE_NOISE] = 0.0
+    force_drift: Annotated[float, _FORCE_DRIFT] = 0.0
+    torque_drift: Annotated[float, _TORQUE_DRIFT] = 0.0
+    cutoff_hz: Annotated[
+        float, Range(0, 1e4, "Hz", "0: no filter; F/T sensors sample at up to ~7 kHz")
+    ] = 0.0
+    force_range: Annotated[float, _SENSOR_RANGE] = 1e6
+    torque_range: Annotated[float, _TORQUE_RANGE] = 1e6
 
     def __post_init__(self) -> None:
         _finite_nonneg(
@@ -152,11 +184,17 @@ class CalibrationConfig:
         wavelengths between this and four times it).
     """
 
-    mold_position: float = 0.0
-    mold_rotation_deg: float = 0.0
-    tcp_position: float = 0.0
-    surface_rms: float = 0.0
-    surface_wavelength: float = 0.1
+    mold_position: Annotated[float, _CALIBRATION] = 0.0
+    mold_rotation_deg: Annotated[
+        float, Range(0, 5, "deg", "a registration error of at most 5 degrees (one sigma)")
+    ] = 0.0
+    tcp_position: Annotated[float, _CALIBRATION] = 0.0
+    surface_rms: Annotated[float, Range(0, 0.01, "m", "a laid-up mold within 1 cm of its CAD")] = (
+        0.0
+    )
+    surface_wavelength: Annotated[
+        float, Range(0.01, 10, "m", "1 cm up to far beyond the mold (a tilt)")
+    ] = 0.1
 
     def __post_init__(self) -> None:
         _finite_nonneg(self, ("mold_position", "mold_rotation_deg", "tcp_position", "surface_rms"))
@@ -196,9 +234,13 @@ class HumanConfig:
         pose is above or inside the real surface. 0: start at the first pose as it is.
     """
 
-    reaction_time: float = 0.0
-    directions_deg: list[float] = field(default_factory=list)
-    touch_off_speed: float = 0.0
+    reaction_time: Annotated[float, Range(0, 2, "s", "human reaction times are 0.15-0.25 s")] = 0.0
+    directions_deg: list[
+        Annotated[float, Range(-360, 360, "deg", "an azimuth, one turn either way")]
+    ] = field(default_factory=list)
+    touch_off_speed: Annotated[
+        float, Range(0, 0.05, "m/s", "a guarded jog onto the mold; 0: none")
+    ] = 0.0
 
     def __post_init__(self) -> None:
         if not 0 <= self.reaction_time <= 2.0:
@@ -228,7 +270,7 @@ class RealismConfig:
     calibration: CalibrationConfig = field(default_factory=CalibrationConfig)
     operator: HumanConfig = field(default_factory=HumanConfig)
     vary_calibration: bool = True
-    calibration_seed: int = 0
+    calibration_seed: Annotated[int, Range(0, 2**63 - 1, "1", "a numpy seed", integer=True)] = 0
 
     def __post_init__(self) -> None:
         if not 0 <= self.calibration_seed < 2**63:

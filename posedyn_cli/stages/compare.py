@@ -36,7 +36,7 @@ from posedyn_cli.io.golden import (
     reason_pattern,
     write_golden,
 )
-from posedyn_cli.io.outputs import check_output_file
+from posedyn_cli.io.outputs import check_output_file, claim_output
 from posedyn_cli.io.provenance import environment_differences, package_sha256
 from posedyn_cli.io.run_dir import METRICS_FILE, RUN_DIR_FILES, RunDir, read_run_dir
 
@@ -926,7 +926,15 @@ def golden_rows(rows: Sequence[Row]) -> list[GoldenRow]:
     flags: their sd is zero when no run (or every run) aborted or completed, so that any
     change in that fails the check. Rows with aborted runs also record when
     (``abort_time_s``) and why (the reasons' patterns) they stopped.
+
+    Raises
+    ------
+    DataError
+        If a finished run's ``metrics.json`` has no finite value (null, NaN) for a golden
+        metric (:func:`check_golden_metrics`): the file would lack that expectation, or
+        hold a mean over fewer runs than the row's, without a word.
     """
+    check_golden_metrics(rows)
     out = []
     for r in rows:
         period = _control_period([*r.runs, *r.aborted])
@@ -945,6 +953,38 @@ def golden_rows(rows: Sequence[Row]) -> list[GoldenRow]:
         )
         out.append(GoldenRow(r.planner, r.scenario, metrics, runs=r.n_runs, abort_reasons=reasons))
     return out
+
+
+def _metric_expected(run: RunDir, m: MetricColumn) -> bool:
+    """Whether a finished run must have a finite value of ``m`` (a resume distance only
+    when the run had interactions)."""
+    if m.source == "resume_distance_max_m":
+        n = run.metrics.get("n_interactions")
+        return isinstance(n, int) and n > 0
+    return True
+
+
+def check_golden_metrics(rows: Sequence[Row]) -> None:
+    """Refuse runs whose ``metrics.json`` lacks a finite value of a golden metric.
+
+    Raises
+    ------
+    DataError
+        Naming the run's ``metrics.json`` and the key, e.g. ``position_rmse_m is null``.
+    """
+    for r in rows:
+        for run in r.runs:
+            for m in METRICS:
+                if not (m.golden and _metric_expected(run, m)):
+                    continue
+                if math.isfinite(_metric_value(run, m)):
+                    continue
+                raise DataError(
+                    f"key {m.source!r} is {run.metrics.get(m.source)!r} (expected a finite "
+                    f"number): --write-golden would leave {m.key} of {r.planner}/{r.scenario} "
+                    "out or average it over fewer runs; rerun it or leave this run out",
+                    run.path / METRICS_FILE,
+                )
 
 
 def run_environment_differences(golden: GoldenFile, runs: Sequence[RunDir]) -> list[str]:
@@ -1123,9 +1163,18 @@ def expand_run_dirs(paths: Sequence[str | Path]) -> list[Path]:
 
 
 def _check_outputs(
-    outputs: dict[str, str | Path | None], inputs: Sequence[str | Path | None]
+    outputs: dict[str, str | Path | None],
+    inputs: Sequence[str | Path | None],
+    owned: str | Path | None = None,
 ) -> None:
     """Refuse outputs that are inputs, directories, unwritable, or given twice."""
+    _check_distinct(outputs)
+    for option, path in outputs.items():
+        if path is not None:
+            check_output_file(path, inputs, option=option, owned=owned)
+
+
+def _check_distinct(outputs: dict[str, str | Path | None]) -> None:
     given: list[tuple[str, Path]] = []
     for option, path in outputs.items():
         if path is None:
@@ -1136,7 +1185,6 @@ def _check_outputs(
                     f"{option} {path}: the same file as {other_option}; give "
                     "each output its own path"
                 )
-        check_output_file(path, inputs, option=option)
         given.append((option, Path(path)))
 
 
@@ -1164,6 +1212,7 @@ def compare_runs(
     allow_pipeline_change: bool = False,
     allow_code_change: bool = False,
     side_by_side: bool = False,
+    owned: str | Path | None = None,
 ) -> Comparison:
     """Read run directories, write the comparison files and check or write golden metrics.
 
@@ -1192,6 +1241,9 @@ def compare_runs(
         Runs of different pipeline files are allowed: each file's runs are a chain, and
         the Markdown puts the chains side by side in one table (:func:`side_by_side_table`);
         the CSV/Parquet frame gets a ``chain`` column. No golden check or write then.
+    owned : path-like, optional
+        A posedyn output directory the caller holds and writes into (a sweep's summary):
+        the outputs may lie in it, and the caller's lock covers them.
 
     Raises
     ------
@@ -1199,10 +1251,45 @@ def compare_runs(
         A run directory is missing files or is malformed, runs of different pipelines are
         mixed, or the golden file is malformed. Nothing is written then.
     """
+    outputs = {"-o": output, "--csv": csv, "--parquet": parquet, "--write-golden": write_golden_to}
+    _check_distinct(outputs)
+    with contextlib.ExitStack() as claims:
+        if owned is None:
+            for option, path in outputs.items():
+                if path is not None:
+                    claims.enter_context(claim_output(Path(path), option))
+        return _compare_runs(
+            run_dirs,
+            outputs,
+            golden,
+            k,
+            golden_only_present,
+            allow_pipeline_change,
+            allow_code_change,
+            side_by_side,
+            owned,
+        )
+
+
+def _compare_runs(
+    run_dirs: Sequence[str | Path],
+    outputs: dict[str, str | Path | None],
+    golden: str | Path | None,
+    k: float,
+    golden_only_present: bool,
+    allow_pipeline_change: bool,
+    allow_code_change: bool,
+    side_by_side: bool,
+    owned: str | Path | None,
+) -> Comparison:
+    output, csv, parquet = outputs["-o"], outputs["--csv"], outputs["--parquet"]
+    write_golden_to = outputs["--write-golden"]
+    assert output is not None
     if not run_dirs:
         raise DataError("no run directories given")
     if not (k > 0 and math.isfinite(k)):
         raise ValueError("k must be finite and > 0")
+    given_dirs = list(run_dirs)
     run_dirs = expand_run_dirs(run_dirs)
     seen: dict[Path, str | Path] = {}
     for p in run_dirs:
@@ -1222,8 +1309,9 @@ def compare_runs(
         check_pipelines(runs)
     gfile = read_golden(golden, GOLDEN_KEYS) if golden is not None else None
     _check_outputs(
-        {"-o": output, "--csv": csv, "--parquet": parquet, "--write-golden": write_golden_to},
-        [golden, *[Path(p) / f for p in run_dirs for f in RUN_DIR_FILES]],
+        outputs,
+        [golden, *given_dirs, *run_dirs, *[Path(p) / f for p in run_dirs for f in RUN_DIR_FILES]],
+        owned,
     )
     if side_by_side:
         chains = split_chains(runs)
@@ -1238,6 +1326,7 @@ def compare_runs(
         doc = markdown_document(rows, runs)
         frame = result_frame(rows)
         table_md = results_table(rows) + "\n\n" + aborted_table(rows)
+    expectations = golden_rows(rows) if write_golden_to is not None else []  # before any write
     # all outputs are written to temporary files first and renamed only when every one of
     # them was written: a failure leaves none of them, not a mixed set
     with contextlib.ExitStack() as stack:
@@ -1260,7 +1349,7 @@ def compare_runs(
         stamp = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         result.golden_written = write_golden(
             write_golden_to,
-            golden_rows(rows),
+            expectations,
             meta={
                 "pipeline": str(runs[0].metrics.get("pipeline")),
                 "pipeline_sha256": runs[0].pipeline_sha256,

@@ -24,9 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-from posedyn_cli.config import load_pipeline, section
+from posedyn_cli.config import section
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.mold import MoldConfig
+from posedyn_cli.io.atomic import staged_directory
+from posedyn_cli.io.markers import marker_writer
+from posedyn_cli.io.outputs import check_output_dir, claim_output
 from posedyn_cli.io.run_dir import RunDir, read_run_dir
 from posedyn_cli.io.trajectory import (
     Trajectory,
@@ -36,6 +39,7 @@ from posedyn_cli.io.trajectory import (
 )
 from posedyn_cli.metrics import DemoPath
 from posedyn_cli.stages.compare import METRICS, aggregate, expand_run_dirs
+from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 from posedyn_cli.viz import figures as vf
 from posedyn_cli.viz.rerun_log import load_mold_mesh
 
@@ -79,7 +83,7 @@ def _resolve(recorded: object, what: str, source: Path) -> Path:
 
 
 def _mold_top(pipeline_path: Path) -> vf.MoldTop:
-    pipeline = load_pipeline(pipeline_path)
+    pipeline = load_checked_pipeline(pipeline_path)
     mold = section(pipeline, "mold", MoldConfig)
     mesh = load_mold_mesh(pipeline.resolve(mold.stl), mold.position)
     v = mesh.vertices
@@ -175,7 +179,9 @@ def make_figures(
     inputs : sequence of path-like
         Plan files and run directories (see the module docstring).
     out_dir : path-like
-        Directory for the figures (created if missing; files of the same names replaced).
+        Directory for the figures: a new or empty one, or one ``figures`` wrote before,
+        which is replaced whole (:func:`posedyn_cli.io.outputs.check_output_dir`); the
+        figures are drawn into a staging directory, so a failure leaves nothing.
     demo : path-like, optional
         The demo trajectory the pose errors are measured against (default: the one each
         input records).
@@ -218,9 +224,26 @@ def make_figures(
         else:
             raise DataError("no such file or directory", item)
     out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise DataError("exists and is not a directory", out)
-    out.mkdir(parents=True, exist_ok=True)
+    inputs_used = [*inputs, demo, pipeline]
+    with claim_output(out):
+        check_output_dir(out, ("figures",), inputs_used, what="posedyn figures")
+        with staged_directory(out, marker_writer("figures")) as staged:
+            result = _draw(plans, run_groups, staged.path, demo_path, pipeline, formats, dpi)
+    # the figures were drawn into the staging directory: name them where they are now
+    result.out_dir = out
+    result.files = {name: [out / p.name for p in paths] for name, paths in result.files.items()}
+    return result
+
+
+def _draw(
+    plans: list[Path],
+    run_groups: list[list[Path]],
+    out: Path,
+    demo_path: Path | None,
+    pipeline: str | Path | None,
+    formats: Sequence[str],
+    dpi: int,
+) -> FiguresResult:
     result = FiguresResult(out)
 
     def save(drawing: vf.Drawing, name: str) -> None:

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Annotated
+
+from posedyn_cli.ranges import Range
 
 
 @dataclass(frozen=True)
@@ -22,9 +25,13 @@ class NormalsSettings:
         direction of motion, s (0: only the neighbouring samples).
     """
 
-    max_distance: float = 0.01
-    min_speed: float = 0.002
-    smoothing: float = 0.15
+    max_distance: Annotated[
+        float, Range(0, 0.1, "m", "a sample 10 cm off the mold is not on it", min_open=True)
+    ] = 0.01
+    min_speed: Annotated[float, Range(0, 1, "m/s", "the UR5e's TCP speed is at most 1 m/s")] = 0.002
+    smoothing: Annotated[
+        float, Range(0, 60, "s", "a window of seconds over a stroke, not minutes; 0: neighbours")
+    ] = 0.15
 
     def __post_init__(self) -> None:
         for name in ("max_distance", "min_speed", "smoothing"):

@@ -11,8 +11,10 @@ progress) is still written, marked aborted; :func:`reproduce` reports it and the
 exits with status 1.
 
 What ``-o RUN_DIR`` may replace (:func:`posedyn_cli.io.outputs.check_output_run_dir`): a
-run or repeats directory that posedyn wrote, or an empty one; anything else is refused
-before the run. A run that fails or is interrupted leaves ``RUN_DIR`` as it was. A run
+run or repeats directory that posedyn wrote (its ``.posedyn-output`` marker says so) and
+nothing was added to, or an empty one; anything else is refused before the run. The
+output is locked while the command runs: a second ``reproduce`` into it fails at once.
+A run that fails or is interrupted leaves ``RUN_DIR`` as it was. A run
 that ends aborted does not replace a previous run without aborts unless
 ``allow_aborted``: it is written beside it, into ``RUN_DIR.aborted``, and the previous
 run is kept.
@@ -33,16 +35,18 @@ from typing import Any
 
 import numpy as np
 
-from posedyn_cli.config import load_pipeline, section
+from posedyn_cli.config import section
 from posedyn_cli.errors import ConfigError
 from posedyn_cli.geometry.mold import MoldConfig
 from posedyn_cli.geometry.rigid import RigidTransform
 from posedyn_cli.io.atomic import atomic_path, staged_directory
-from posedyn_cli.io.outputs import check_output_run_dir, holds_aborted_run
+from posedyn_cli.io.markers import marker_writer
+from posedyn_cli.io.outputs import check_output_run_dir, holds_aborted_run, writes_outputs
 from posedyn_cli.io.provenance import environment, package_sha256
 from posedyn_cli.io.run_dir import RunInfo, file_sha256, write_run_dir
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.learning.settings import PLANNERS
+from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 from posedyn_cli.stages.refixture import (
     MoldPose,
     check_pose_mold,
@@ -123,7 +127,7 @@ def _run_files(
     pipeline_path: Path, demo_path: Path, model_path: Path | None, mold_pose: MoldPose | None = None
 ) -> _RunFiles:
     # cached per process: repeats (forked workers) share the parent's copy
-    pipeline = load_pipeline(pipeline_path)
+    pipeline = load_checked_pipeline(pipeline_path)
     mold = section(pipeline, "mold", MoldConfig)
     demo = read_trajectory(demo_path, kinds=("demo", "trajectory"), min_rows=3)
     if mold_pose is None and not any(mold.rotation):
@@ -232,6 +236,7 @@ def _one(args: tuple[RunRequest, Path, str | None]) -> tuple[Path, dict[str, Any
     return run_and_write(request, out, command)
 
 
+@writes_outputs("out")
 def reproduce(
     pipeline: Path,
     demo: Path,
@@ -307,7 +312,7 @@ def reproduce(
     if repeats < 1:
         raise ConfigError(f"--repeats must be >= 1, got {repeats}")
     # fail early, before any directory is made: tables, demo, model kind
-    settings = load_reproduce_settings(load_pipeline(request.pipeline), scenario)
+    settings = load_reproduce_settings(load_checked_pipeline(request.pipeline), scenario)
     load_run_planner(
         request, read_trajectory(request.demo, kinds=("demo", "trajectory"), min_rows=3), settings
     )
@@ -334,7 +339,7 @@ def reproduce(
         return ReproduceResult([path], [metrics], aborted, kept)
     workers = max(1, min(repeats, jobs or os.cpu_count() or 1))
     # the repeats directory is replaced whole: no rep-XX of an earlier, longer run lingers
-    with staged_directory(out) as staged:
+    with staged_directory(out, marker_writer("repeats")) as staged:
         tmp = staged.path
         tasks = [
             (replace(request, seed=seed + k, vary=True), tmp / f"rep-{k:02d}", command)
@@ -364,7 +369,7 @@ def reproduce(
 
 
 def _mold_path(pipeline_path: Path) -> Path:
-    pipeline = load_pipeline(pipeline_path)
+    pipeline = load_checked_pipeline(pipeline_path)
     return pipeline.resolve(section(pipeline, "mold", MoldConfig).stl)
 
 

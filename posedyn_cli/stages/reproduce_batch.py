@@ -20,11 +20,12 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from posedyn_cli.config import load_pipeline
 from posedyn_cli.errors import ConfigError
 from posedyn_cli.io.atomic import staged_directory
-from posedyn_cli.io.outputs import check_output_run_dir
+from posedyn_cli.io.markers import marker_writer
+from posedyn_cli.io.outputs import check_output_run_dir, claim_output
 from posedyn_cli.io.trajectory import read_trajectory
+from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 from posedyn_cli.stages.reproduce import (
     ReproduceResult,
     _mold_path,
@@ -102,69 +103,88 @@ def reproduce_batch(
                 f"--row output {row.out} is given twice; each row needs its own output directory"
             )
         seen[key] = row.out
-    demo_traj = read_trajectory(demo, kinds=("demo", "trajectory"), min_rows=3)
-    pipe = load_pipeline(pipeline)
-    requests = []
-    for row in rows:
-        request = RunRequest(
-            pipeline, demo, row.model, row.planner, row.scenario, seed, False, control_period
-        )
-        try:
-            check_request(request)
-            load_run_planner(request, demo_traj, load_reproduce_settings(pipe, row.scenario))
-        except ConfigError as exc:
-            raise ConfigError(
-                f"--row {row.planner} {row.scenario} {row.model or '-'} {row.out}: {exc}"
-            ) from None
-        _run_files(request.pipeline, request.demo, request.model)
-        check_output_run_dir(row.out, _inputs(request))
-        requests.append(request)
-    workers = max(1, min(len(rows) * repeats, jobs or os.cpu_count() or 1))
-    tasks: list[tuple[str, Any]]
-    with contextlib.ExitStack() as stack:
-        if repeats == 1:
-            tasks = [("single", r) for r in requests]
-        else:
-            staged = [stack.enter_context(staged_directory(row.out)) for row in rows]
-            tasks = [
-                ("repeat", (replace(r, seed=seed + k, vary=True), s.path / f"rep-{k:02d}", command))
-                for r, s in zip(requests, staged, strict=True)
-                for k in range(repeats)
-            ]
-        if workers == 1:
-            done = []
-            for t in tasks:
-                done.append(_task(t))
-                if on_run_done is not None:
-                    on_run_done()
-        else:
-            with worker_pool(workers) as pool:
+    keys = sorted(seen)
+    for outer in keys:
+        for inner in keys:
+            if inner != outer and outer in inner.parents:
+                raise ConfigError(
+                    f"--row output {seen[inner]} lies inside the output {seen[outer]} of "
+                    "another row; give each row a directory of its own, side by side"
+                )
+    with contextlib.ExitStack() as claims:
+        for row in rows:
+            claims.enter_context(claim_output(row.out, "--row"))
+        demo_traj = read_trajectory(demo, kinds=("demo", "trajectory"), min_rows=3)
+        pipe = load_checked_pipeline(pipeline)
+        requests = []
+        for row in rows:
+            request = RunRequest(
+                pipeline, demo, row.model, row.planner, row.scenario, seed, False, control_period
+            )
+            try:
+                check_request(request)
+                load_run_planner(request, demo_traj, load_reproduce_settings(pipe, row.scenario))
+            except ConfigError as exc:
+                raise ConfigError(
+                    f"--row {row.planner} {row.scenario} {row.model or '-'} {row.out}: {exc}"
+                ) from None
+            _run_files(request.pipeline, request.demo, request.model)
+            check_output_run_dir(row.out, _inputs(request))
+            requests.append(request)
+        workers = max(1, min(len(rows) * repeats, jobs or os.cpu_count() or 1))
+        tasks: list[tuple[str, Any]]
+        with contextlib.ExitStack() as stack:
+            if repeats == 1:
+                tasks = [("single", r) for r in requests]
+            else:
+                staged = [
+                    stack.enter_context(staged_directory(row.out, marker_writer("repeats")))
+                    for row in rows
+                ]
+                tasks = [
+                    (
+                        "repeat",
+                        (replace(r, seed=seed + k, vary=True), s.path / f"rep-{k:02d}", command),
+                    )
+                    for r, s in zip(requests, staged, strict=True)
+                    for k in range(repeats)
+                ]
+            if workers == 1:
                 done = []
-                # imap keeps the order of the tasks (results come back as they are ready)
-                for r in pool.imap(_task, tasks, chunksize=1):
-                    done.append(r)
+                for t in tasks:
+                    done.append(_task(t))
                     if on_run_done is not None:
                         on_run_done()
-        if repeats == 1:
-            return [
-                _put_single(row, request, outcome, command, allow_aborted)
-                for row, request, (_, outcome) in zip(rows, requests, done, strict=True)
-            ]
-        results = []
-        for i, (row, request, s) in enumerate(zip(rows, requests, staged, strict=True)):
-            mine = [payload for _, payload in done[i * repeats : (i + 1) * repeats]]
-            any_aborted = any(reason is not None for _, reason in mine)
-            s.target, kept = _target(Path(row.out), any_aborted, allow_aborted, _inputs(request))
-            dirs = [s.target / f"rep-{k:02d}" for k in range(repeats)]
-            metrics = [m for m, _ in mine]
-            aborted = [
-                f"{d}: {reason}"
-                for d, (_, reason) in zip(dirs, mine, strict=True)
-                if reason is not None
-            ]
-            write_repeats_summary(s.path / "repeats.json", request, dirs, metrics)
-            results.append(ReproduceResult(dirs, metrics, aborted, kept))
-    return results
+            else:
+                with worker_pool(workers) as pool:
+                    done = []
+                    # imap keeps the order of the tasks (results come back as they are ready)
+                    for r in pool.imap(_task, tasks, chunksize=1):
+                        done.append(r)
+                        if on_run_done is not None:
+                            on_run_done()
+            if repeats == 1:
+                return [
+                    _put_single(row, request, outcome, command, allow_aborted)
+                    for row, request, (_, outcome) in zip(rows, requests, done, strict=True)
+                ]
+            results = []
+            for i, (row, request, s) in enumerate(zip(rows, requests, staged, strict=True)):
+                mine = [payload for _, payload in done[i * repeats : (i + 1) * repeats]]
+                any_aborted = any(reason is not None for _, reason in mine)
+                s.target, kept = _target(
+                    Path(row.out), any_aborted, allow_aborted, _inputs(request)
+                )
+                dirs = [s.target / f"rep-{k:02d}" for k in range(repeats)]
+                metrics = [m for m, _ in mine]
+                aborted = [
+                    f"{d}: {reason}"
+                    for d, (_, reason) in zip(dirs, mine, strict=True)
+                    if reason is not None
+                ]
+                write_repeats_summary(s.path / "repeats.json", request, dirs, metrics)
+                results.append(ReproduceResult(dirs, metrics, aborted, kept))
+        return results
 
 
 def _inputs(request: RunRequest) -> tuple[Path | None, ...]:

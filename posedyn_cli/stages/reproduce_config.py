@@ -9,16 +9,25 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Annotated
 
 from posedyn_cli.config import PipelineFile, section
-from posedyn_cli.control.admittance import AdmittanceParams
+from posedyn_cli.control.admittance import DAMPING6, MASS6, AdmittanceParams
 from posedyn_cli.control.force_admittance import AdmittanceCParams
 from posedyn_cli.control.supervisor import SupervisorParams
 from posedyn_cli.errors import ConfigError
 from posedyn_cli.learning.settings import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED
+from posedyn_cli.ranges import Range
 
 Six = tuple[float, float, float, float, float, float]
 Three = tuple[float, float, float]
+
+_SCALE = Range(0, 1, "1", "a relative spread below 100 %", max_open=True)
+_LINEAR_SPEED = Range(0, 1, "m/s", "the UR5e's TCP speed is at most 1 m/s", min_open=True)
+_ANGULAR_SPEED = Range(
+    0, math.pi, "rad/s", "the UR5e's joints turn at most 180 deg/s", min_open=True
+)
+_SETTLE = Range(0, 60, "s", "an arm comes to rest in seconds")
 
 
 @dataclass(frozen=True)
@@ -37,10 +46,10 @@ class VariationConfig:
         Each interaction's hand displacement scaled in ``[1 − s, 1 + s]``.
     """
 
-    noise_scale: float = 0.3
-    friction_scale: float = 0.1
-    timing_jitter: float = 0.5
-    pull_scale: float = 0.15
+    noise_scale: Annotated[float, _SCALE] = 0.3
+    friction_scale: Annotated[float, _SCALE] = 0.1
+    timing_jitter: Annotated[float, Range(0, 10, "s", "a grab a few seconds early or late")] = 0.5
+    pull_scale: Annotated[float, _SCALE] = 0.15
 
     def __post_init__(self) -> None:
         for name in ("noise_scale", "friction_scale", "pull_scale"):
@@ -104,24 +113,40 @@ class ReproduceConfig:
         What ``--repeats`` varies.
     """
 
-    control_period: float = 0.02
-    max_linear_speed: float = 0.25
-    max_angular_speed: float = 1.0
-    planner_max_linear_speed: float = DEFAULT_MAX_LINEAR_SPEED
-    planner_max_angular_speed: float = DEFAULT_MAX_ANGULAR_SPEED
-    planner_max_rate: float = 0.0
+    control_period: Annotated[
+        float,
+        Range(
+            1e-4, 0.1, "s", "from the physics step's floor to a 10 Hz loop (UR e-series 0.002 s)"
+        ),
+    ] = 0.02
+    max_linear_speed: Annotated[float, _LINEAR_SPEED] = 0.25
+    max_angular_speed: Annotated[float, _ANGULAR_SPEED] = 1.0
+    planner_max_linear_speed: Annotated[float, _LINEAR_SPEED] = DEFAULT_MAX_LINEAR_SPEED
+    planner_max_angular_speed: Annotated[float, _ANGULAR_SPEED] = DEFAULT_MAX_ANGULAR_SPEED
+    planner_max_rate: Annotated[
+        float, Range(0, 1e4, "1/s", "0: none; far above the 500 Hz of a UR e-series")
+    ] = 0.0
     normal_axis: str = "shared"
-    planner_approach_speed: float = math.inf
+    # no key: no cap (inf); a written cap is the UR5e's
+    planner_approach_speed: Annotated[float, _LINEAR_SPEED] = math.inf
     command_base: str = "commanded"
-    rebase_distance: float = 0.005
+    rebase_distance: Annotated[
+        float, Range(0, 0.1, "m", "a drift of mm; 10 cm is a lost arm", min_open=True)
+    ] = 0.005
     planner_speed_caps: bool = True
     controller_speed_caps: bool = True
-    resume_gate: float | None = None
+    resume_gate: Annotated[float | None, Range(0, 0.1, "m", "the DS's gate d0 is mm (0: off)")] = (
+        None
+    )
     offline_playback: str = "reference"
-    offline_feedback_gain: float = 5.0
+    offline_feedback_gain: Annotated[
+        float, Range(0, 1e3, "1/s", "a pose feedback well above a 500 Hz loop's rate oscillates")
+    ] = 5.0
     planner_input: str = "measured"
-    duration_factor: float = 3.0
-    duration_margin: float = 20.0
+    duration_factor: Annotated[
+        float, Range(0, 100, "1", "a run may take up to 100 times the demo", min_open=True)
+    ] = 3.0
+    duration_margin: Annotated[float, Range(0, 3600, "s", "an hour on top of the demo")] = 20.0
     variations: VariationConfig = field(default_factory=VariationConfig)
 
     def __post_init__(self) -> None:
@@ -178,12 +203,16 @@ class InteractionParams:
         ``InteractionMotion.deadband``).
     """
 
-    mass: Six = (0.8, 0.8, 0.8, 0.1, 0.1, 0.1)
-    damping: Six = (0.4, 0.4, 0.4, 0.4, 0.4, 0.4)
-    dmp_mass: Six | None = None
-    dmp_damping: Six | None = None
-    deadband_force: float = 0.0
-    deadband_torque: float = 0.0
+    mass: Annotated[Six, MASS6] = (0.8, 0.8, 0.8, 0.1, 0.1, 0.1)
+    damping: Annotated[Six, DAMPING6] = (0.4, 0.4, 0.4, 0.4, 0.4, 0.4)
+    dmp_mass: Annotated[Six | None, MASS6] = None
+    dmp_damping: Annotated[Six | None, DAMPING6] = None
+    deadband_force: Annotated[
+        float, Range(0, 50, "N", "within the UR5e sensor's 50 N range; 0: none")
+    ] = 0.0
+    deadband_torque: Annotated[
+        float, Range(0, 10, "N·m", "within the UR5e sensor's 10 N·m range; 0: none")
+    ] = 0.0
 
     def __post_init__(self) -> None:
         AdmittanceParams(self.mass, self.damping)
@@ -223,10 +252,16 @@ class InteractionSpec:
         Time the hand then holds still before it lets go, s.
     """
 
-    at: float
-    pull: Three
-    pull_time: float = 1.0
-    hold_time: float = 3.0
+    at: Annotated[
+        float, Range(0, 100, "1", "a fraction of the demo's duration (a run is at most 100 x it)")
+    ]
+    pull: Annotated[Three, Range(-0.85, 0.85, "m", "a hand's pull within the UR5e's 0.85 m reach")]
+    pull_time: Annotated[
+        float, Range(0, 60, "s", "a hand's pull takes about a second", min_open=True)
+    ] = 1.0
+    hold_time: Annotated[
+        float, Range(0, 600, "s", "seconds, or fractions of the demo's duration")
+    ] = 3.0
 
     def __post_init__(self) -> None:
         if not self.at >= 0:
@@ -268,10 +303,16 @@ class ScenarioConfig:
         One line for reports.
     """
 
-    start_offset: float = 0.0
-    start_shift: Three = (0.0, 0.0, 0.0)
-    start_rotation: Three = (0.0, 0.0, 0.0)
-    settle_time: float = 0.5
+    start_offset: Annotated[
+        float, Range(0, 0.5, "m", "a start within the UR5e's reach of the demo's first pose")
+    ] = 0.0
+    start_shift: Annotated[
+        Three, Range(-0.5, 0.5, "m", "a start within the UR5e's reach of the demo's first pose")
+    ] = (0.0, 0.0, 0.0)
+    start_rotation: Annotated[
+        Three, Range(-math.pi, math.pi, "rad", "a turn of at most pi about each axis")
+    ] = (0.0, 0.0, 0.0)
+    settle_time: Annotated[float, _SETTLE] = 0.5
     interactions: list[InteractionSpec] = field(default_factory=list)
     hold_times: str = "s"
     description: str = ""

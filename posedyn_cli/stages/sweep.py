@@ -38,6 +38,7 @@ import itertools
 import json
 import math
 import os
+import shutil
 import time
 import tomllib
 from collections.abc import Callable, Iterator, Sequence
@@ -48,16 +49,18 @@ from typing import Any
 
 import numpy as np
 
-from posedyn_cli.config import PipelineFile, load_pipeline, section
+from posedyn_cli.config import PipelineFile, section
 from posedyn_cli.errors import ConfigError, DataError, PosedynError
-from posedyn_cli.io.atomic import atomic_path
-from posedyn_cli.io.outputs import _entries, is_run_dir
+from posedyn_cli.io.atomic import atomic_path, clean_stale
+from posedyn_cli.io.markers import OUTPUT_MARKER, write_output_marker
+from posedyn_cli.io.outputs import check_output_dir, is_run_dir, writes_outputs
 from posedyn_cli.io.provenance import package_sha256
 from posedyn_cli.io.run_dir import METRICS_FILE, file_sha256
 from posedyn_cli.io.toml_write import dumps
 from posedyn_cli.io.trajectory import read_trajectory
 from posedyn_cli.metrics import MetricSettings
 from posedyn_cli.sim.config import CellConfig, OperatorConfig
+from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 from posedyn_cli.stages.reproduce import (
     check_request,
     run_and_write,
@@ -372,30 +375,22 @@ def _same_design(a: dict[str, Any], b: dict[str, Any]) -> bool:
 def check_output_sweep_dir(out: Path, design: dict[str, Any], inputs: Sequence[Path | None]) -> str:
     """``"new"`` (new or empty) or ``"resume"`` (a sweep of the same design); else refuse.
 
+    The ownership rule of :func:`posedyn_cli.io.outputs.check_output_dir`: a sweep
+    directory is posedyn's when its ``.posedyn-output`` marker (kind ``sweep``) says so.
+
     Raises
     ------
     ConfigError
-        ``out`` is the current directory or a parent of it, or is or holds an input.
+        ``out`` is the current directory or a parent of it, or is, holds or lies in an input.
     DataError
-        ``out`` is a file, holds something else, or a sweep of another design.
+        ``out`` is a file, a symlink, holds something else, lies inside another posedyn
+        output, or holds a sweep of another design.
     """
-    real = out.resolve()
-    cwd = Path.cwd().resolve()
-    if real == cwd or real in cwd.parents:
-        raise ConfigError(
-            f"-o {out}: is the current directory or one of its parents; give "
-            "a sweep directory of its own"
-        )
-    for p in inputs:
-        if p is not None and (Path(p).resolve() == real or real in Path(p).resolve().parents):
-            raise ConfigError(f"-o {out}: is or holds the input {p}; give another directory")
-    if not os.path.lexists(out):
+    clean_stale(out / SWEEP_FILE)
+    state = check_output_dir(out, ("sweep",), inputs, what="posedyn sweep")
+    if state in ("new", "empty"):
         return "new"
-    if not out.is_dir() or out.is_symlink():
-        raise DataError(f"-o {out}: exists and is not a directory; not replaced")
-    names = _entries(out)
-    if not names:
-        return "new"
+    names = sorted(os.listdir(out))
     try:
         old = json.loads((out / SWEEP_FILE).read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError):
@@ -418,7 +413,7 @@ def check_output_sweep_dir(out: Path, design: dict[str, Any], inputs: Sequence[P
         SUMMARY_CSV,
         *(p["id"] for p in design["points"]),
     }
-    foreign = [n for n in names if n not in allowed]
+    foreign = [n for n in names if n not in allowed and n != OUTPUT_MARKER]
     if foreign:
         raise DataError(
             f"-o {out}: the sweep directory also holds {foreign[0]}, which posedyn "
@@ -446,7 +441,7 @@ def _finished(
 
 def _check_point(path: Path, request: RunRequest) -> None:
     """The checks ``reproduce`` makes before it runs, on a point's pipeline."""
-    pipeline = load_pipeline(path)
+    pipeline = load_checked_pipeline(path)
     settings = load_reproduce_settings(pipeline, request.scenario)
     cell = section(pipeline, "cell", CellConfig)
     period = request.control_period or settings.reproduce.control_period
@@ -520,6 +515,7 @@ def _die_with_parent_plugin() -> Any:
     return DieWithParent()
 
 
+@writes_outputs("out")
 def run_sweep(
     spec: SweepSpec,
     out: Path,
@@ -574,14 +570,13 @@ def run_sweep(
         spec.control_period,
     )
     check_request(base_request)
-    base = load_pipeline(spec.pipeline)
+    base = load_checked_pipeline(spec.pipeline)
     settings = load_reproduce_settings(base, spec.scenario)
     demo = read_trajectory(spec.demo, kinds=("demo", "trajectory"), min_rows=3)
     load_run_planner(base_request, demo, settings)
     texts = [variant_text(base, p) for p in spec.points]
     design = _design_doc(spec, texts)
     state = check_output_sweep_dir(out, design, (spec.pipeline, spec.demo, spec.model))
-    pipelines = out / PIPELINES_DIR
     # every point's pipeline is checked before anything is written or run
     import tempfile
 
@@ -600,10 +595,40 @@ def run_sweep(
                     f"design point {point_id(i)} ({_params_text(spec.points[i])}): {msg}",
                     spec.pipeline,
                 ) from None
-    out.mkdir(parents=True, exist_ok=True)
+    existed = os.path.lexists(out)
     if state == "new":
+        out.mkdir(parents=True, exist_ok=True)
+        write_output_marker(out, "sweep", files=False)
         with atomic_path(out / SWEEP_FILE) as tmp_path:
             tmp_path.write_text(json.dumps(design, indent=2) + "\n")
+    try:
+        return _sweep_into(
+            out, spec, design, texts, base_request, scheduler, workers, client, command, on_result
+        )
+    except BaseException:
+        # a sweep that wrote no run yet leaves nothing; finished runs stay, to be resumed
+        if state == "new" and not any(is_run_dir(d) for d in out.glob("p-*/rep-*")):
+            for entry in [out] if not existed else list(out.iterdir()):
+                if entry.is_dir() and not entry.is_symlink():
+                    shutil.rmtree(entry, ignore_errors=True)
+                else:
+                    entry.unlink(missing_ok=True)
+        raise
+
+
+def _sweep_into(
+    out: Path,
+    spec: SweepSpec,
+    design: dict[str, Any],
+    texts: list[str],
+    base_request: RunRequest,
+    scheduler: str | None,
+    workers: int | None,
+    client: Any,
+    command: str | None,
+    on_result: Callable[[int, int], None] | None,
+) -> SweepResult:
+    pipelines = out / PIPELINES_DIR
     for i, text in enumerate(texts):
         path = pipelines / f"{point_id(i)}.toml"
         if not (path.is_file() and path.read_text() == text):
@@ -653,7 +678,7 @@ def run_sweep(
     if any((out / point_id(i)).is_dir() for i in range(len(spec.points))):
         from posedyn_cli.stages.compare import compare_runs
 
-        comparison = compare_runs([out], out / SUMMARY_MD, csv=out / SUMMARY_CSV)
+        comparison = compare_runs([out], out / SUMMARY_MD, csv=out / SUMMARY_CSV, owned=out)
         result.summary = comparison.table_markdown
     return result
 
