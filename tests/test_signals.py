@@ -182,7 +182,12 @@ def test_a_killed_run_leaves_no_worker_and_the_rerun_cleans_up(demo: Path, tmp_p
     res = CliRunner().invoke(cli, _args(demo, out, "--repeats", "2", "--jobs", "2"))
     assert res.exit_code == 0, res.output
     assert _temporaries(tmp_path) == [live.name]
-    assert sorted(p.name for p in out.iterdir()) == [".posedyn-output", "rep-00", "rep-01", "repeats.json"]
+    assert sorted(p.name for p in out.iterdir()) == [
+        ".posedyn-output",
+        "rep-00",
+        "rep-01",
+        "repeats.json",
+    ]
 
 
 def test_an_error_after_a_signal_counts_as_interrupted(monkeypatch, tmp_path) -> None:
