@@ -52,7 +52,7 @@ class Mutant:
 
 ADM = ("tests/test_admittance.py",)
 TRAJ = ("tests/test_trajectory_checks.py", "tests/test_io_trajectory.py")
-ATOMIC = ("tests/test_atomic.py",)
+ATOMIC = ("tests/test_atomic.py", "tests/test_atomic_cleanup.py")
 DS = ("tests/test_ds_step.py", "tests/test_pose_ds.py")
 METRICS = ("tests/test_metrics.py",)
 CELL = ("tests/test_sim_cell.py",)
@@ -134,25 +134,26 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "atomic-path-temp-left",
         "posedyn_cli/io/atomic.py",
-        "        tmp_path.unlink(missing_ok=True)\n        raise",
-        "        raise",
-        "atomic_path: temp file not removed on a failed write",
+        "            os.replace(tmp_path, target)\n"
+        "    finally:\n        shutil.rmtree(staging, ignore_errors=True)\n",
+        "            os.replace(tmp_path, target)\n    finally:\n        pass\n",
+        "atomic_path: staging directory not removed on a failed write",
         ATOMIC,
     ),
     Mutant(
         "atomic-directory-temp-left",
         "posedyn_cli/io/atomic.py",
-        "    except BaseException:\n        shutil.rmtree(tmp, ignore_errors=True)\n",
-        "    except BaseException:\n",
-        "atomic_directory: temp directory not removed on a failed write",
+        "                raise\n    finally:\n        shutil.rmtree(staging, ignore_errors=True)\n",
+        "                raise\n    finally:\n        pass\n",
+        "staged_directory: staging directory not removed on a failed write",
         ATOMIC,
     ),
     Mutant(
-        "atomic-path-mode",
+        "staging-marker-ignored",
         "posedyn_cli/io/atomic.py",
-        "    os.chmod(tmp_path, 0o666 & ~_umask())\n",
-        "",
-        "atomic_path: result keeps mkstemp's 0600 mode",
+        '        if doc is None or _pid_alive(int(doc["pid"])):\n            continue\n',
+        '        if doc is not None and _pid_alive(int(doc["pid"])):\n            continue\n',
+        "clean_stale: removes unmarked lookalike directories",
         ATOMIC,
     ),
     Mutant(

@@ -203,10 +203,7 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
     staging = _new_staging(target.parent, target.name)
     tmp_path = staging / target.name
     try:
-        yield tmp_path
-        if tmp_path.exists():
-            # mkstemp-like writers create 0600; give the result an ordinary open()'s mode
-            os.chmod(tmp_path, 0o666 & ~_umask())
+        yield tmp_path  # the writer creates it, with the mode an ordinary open() gives
         with _critical():
             os.replace(tmp_path, target)
     finally:
