@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from posedyn_cli.config import PipelineFile, load_pipeline, section
+from posedyn_cli.config import PipelineFile, section
 from posedyn_cli.control.admittance import (
     Admittance1D,
     Admittance1DParams,
@@ -43,6 +43,7 @@ from posedyn_cli.control.sensing import contact_wrench, inner_wrench
 from posedyn_cli.errors import ConfigError, DataError, SimulationError
 from posedyn_cli.geometry.mold import MoldConfig
 from posedyn_cli.geometry.quaternion import matrix_from_quat, quat_from_matrix
+from posedyn_cli.interfaces.planner import MAX_STEPS, steps_for
 from posedyn_cli.io.outputs import check_output_file
 from posedyn_cli.io.run_dir import file_sha256
 from posedyn_cli.io.trajectory import pose_frame, read_trajectory, write_trajectory
@@ -50,6 +51,7 @@ from posedyn_cli.sim.config import CellConfig, Demo2Config, OperatorConfig, Stro
 from posedyn_cli.sim.mold_field import MoldField, sample_mold
 from posedyn_cli.sim.operator import Grip, PushScript, StrokeScript, force_profile, smooth_path
 from posedyn_cli.sim.setup import cell_for_run
+from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 
 #: Demo 1 is recorded while the scripted tip is this far (m) from both ends of its path:
 #: at rest the direction of motion (the reference's y axis) would be the tremor's.
@@ -85,7 +87,7 @@ class _Setup:
 
 
 def _setup(pipeline_path: str | Path) -> _Setup:
-    pl = load_pipeline(pipeline_path)
+    pl = load_checked_pipeline(pipeline_path)
     cell_cfg = section(pl, "cell", CellConfig)
     op = section(pl, "operator", OperatorConfig)
     mold_cfg = section(pl, "mold", MoldConfig)
@@ -148,6 +150,23 @@ def _nlerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
     return q / math.sqrt(float(q @ q))
 
 
+def check_planned_steps(total: float, period: float, what: str, pipeline: Path) -> None:
+    """Refuse a recording of more than ``MAX_STEPS`` control periods before it starts.
+
+    Raises
+    ------
+    ConfigError
+        Naming what was planned, its duration, the period and the count.
+    """
+    n_steps = steps_for(total, period)
+    if n_steps > MAX_STEPS:
+        raise ConfigError(
+            f"{what} is {total:g} s at a control period of {period:g} s: {n_steps:,} "
+            f"periods, above the limit of {MAX_STEPS:,}",
+            pipeline,
+        )
+
+
 def stroke_path(stroke: StrokeConfig, s: _Setup) -> np.ndarray:
     """The smoothed tip path in {B} xy (m); ConfigError if it leaves the mold."""
     pts = np.asarray(stroke.waypoints, dtype=np.float64) + np.asarray(s.mold_cfg.position)[:2]
@@ -188,6 +207,15 @@ def record_demo1(
     stroke = section(s.pipeline, "stroke", StrokeConfig)
     adm_p = section(s.pipeline, "control.admittance_a", AdmittanceParams)
     path = stroke_path(stroke, s)
+    length = float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1)))
+    # the operator's script runs over length / speed plus its soft start and stop (<= 2.4 s)
+    check_planned_steps(
+        stroke.settle_time + length / stroke.speed + 2.4,
+        s.cell_cfg.control_period,
+        f"demo 1 (settle_time {stroke.settle_time:g} s + a {length:g} m stroke at "
+        f"{stroke.speed:g} m/s)",
+        s.pipeline.path,
+    )
     rng = np.random.default_rng(seed)
     cell, _ = cell_for_run(s.pipeline, s.cell_cfg, seed=seed)
     tool = cell.tool
@@ -345,6 +373,12 @@ def record_demo2(
     rq = ref.quaternions
     rz = matrix_from_quat(rq)[:, :, 2]
     duration = float(rt[-1])
+    check_planned_steps(
+        cfg.settle_time + duration,
+        s.cell_cfg.control_period,
+        f"demo 2 (settle_time {cfg.settle_time:g} s + the reference's {duration:g} s)",
+        s.pipeline.path,
+    )
 
     def ref_at(t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         u = min(max(t, 0.0), duration)

@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-from posedyn_cli.config import load_pipeline, section
+from posedyn_cli.config import section
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.frames import frame_from_z_and_y_hint, tangent_component
 from posedyn_cli.geometry.mold import MoldConfig, MoldSurface
@@ -37,6 +37,7 @@ from posedyn_cli.geometry.quaternion import make_continuous, quat_from_matrix
 from posedyn_cli.io.outputs import check_output_file
 from posedyn_cli.io.trajectory import Trajectory, pose_frame, read_trajectory, write_trajectory
 from posedyn_cli.stages.normals_settings import NormalsSettings
+from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 
 #: Demo kinds the stage accepts (files without a posedyn schema count as "trajectory").
 DEMO_KINDS = ("demo", "trajectory")
@@ -290,7 +291,7 @@ def run_normals(
     rotation: tuple[float, float, float] = (0.0, 0.0, 0.0)
     stl: Path | None = None
     if pipeline_path is not None:
-        pipeline = load_pipeline(pipeline_path)
+        pipeline = load_checked_pipeline(pipeline_path)
         mold_cfg = section(pipeline, "mold", MoldConfig)
         stl = pipeline.resolve(mold_cfg.stl)
         position, rotation = mold_cfg.position, mold_cfg.rotation

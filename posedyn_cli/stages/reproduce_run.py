@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from posedyn_cli.config import load_pipeline, section
+from posedyn_cli.config import section
 from posedyn_cli.control.episode import EpisodeControllers, EpisodeLog, run_episode
 from posedyn_cli.control.motion import (
     ContactMotion,
@@ -44,6 +44,7 @@ from posedyn_cli.sim.arm_record import ArmRecorder
 from posedyn_cli.sim.config import CellConfig, OperatorConfig
 from posedyn_cli.sim.setup import cell_for_run, realism_from_pipeline
 from posedyn_cli.stages.demo_checks import check_demo_motion
+from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 from posedyn_cli.stages.refixture import MoldPose, mold_move, mold_pose_facts, moved_demo
 from posedyn_cli.stages.reproduce_config import (
     InteractionSpec,
@@ -163,6 +164,44 @@ def load_run_planner(
     return planner, "dmp" if variant == "joint7" else f"dmp-{variant}"
 
 
+#: Longest guarded move of the touch-off, m (backed off half of it from the first pose).
+TOUCH_OFF_TRAVEL = 0.02
+
+
+def _check_planned_steps(
+    request: RunRequest,
+    settings: ReproduceSettings,
+    touch_off_speed: float,
+    max_duration: float,
+    duration: float,
+    period: float,
+) -> None:
+    """Refuse a run of more than ``MAX_STEPS`` control periods before any is simulated.
+
+    The planned periods are the scenario's settle, the touch-off's guarded move (when the
+    run starts in contact with one) and the run's longest duration.
+
+    Raises
+    ------
+    ConfigError
+        Naming the durations, the period and the count.
+    """
+    settle = settings.scenario.settle_time
+    touch = 0.0
+    if touch_off_speed > 0 and settings.scenario.in_contact:
+        touch = TOUCH_OFF_TRAVEL / touch_off_speed
+    total = settle + touch + max_duration
+    n_steps = steps_for(total, period)
+    if n_steps > MAX_STEPS:
+        raise ConfigError(
+            f"a run of up to {total:g} s (settle_time {settle:g} s + touch-off {touch:g} s + "
+            f"duration_factor x the demo's {duration:g} s + interactions + duration_margin) "
+            f"at a control period of {period:g} s is {n_steps:,} periods, above the limit of "
+            f"{MAX_STEPS:,}",
+            request.pipeline,
+        )
+
+
 def _touch_off(
     cell: Any,
     start_p: np.ndarray,
@@ -171,7 +210,7 @@ def _touch_off(
     contact_force: float,
     period: float,
     request: RunRequest,
-    max_travel: float = 0.02,
+    max_travel: float = TOUCH_OFF_TRAVEL,
 ) -> np.ndarray:
     """The operator's guarded move before a run that starts in contact.
 
@@ -274,7 +313,7 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
         the run does not raise: it ends the run, which is returned with ``end_state``
         ``"aborted"`` and the reason.
     """
-    pipeline = load_pipeline(request.pipeline)
+    pipeline = load_checked_pipeline(request.pipeline)
     settings = load_reproduce_settings(pipeline, request.scenario)
     demo = read_trajectory(request.demo, kinds=("demo", "trajectory"), min_rows=3)
     check_demo_motion(demo, request.demo)
@@ -302,6 +341,13 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     if realism is not None:
         specs = pull_directions(specs, realism.operator.directions_deg, request.seed, facts)
         reaction = realism.operator.reaction_time
+    max_duration = (
+        settings.reproduce.duration_factor * duration
+        + sum(s.duration for s in specs)
+        + settings.reproduce.duration_margin
+    )
+    touch_off = realism.operator.touch_off_speed if realism is not None else 0.0
+    _check_planned_steps(request, settings, touch_off, max_duration, duration, float(period))
     cell, cell_facts = cell_for_run(
         pipeline, cell_cfg, seed=request.seed, mold_pose=request.mold_pose
     )
@@ -360,19 +406,6 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
         settings.reproduce.max_angular_speed,
         enabled=settings.reproduce.controller_speed_caps,
     )
-    max_duration = (
-        settings.reproduce.duration_factor * duration
-        + sum(s.duration for s in specs)
-        + settings.reproduce.duration_margin
-    )
-    n_steps = steps_for(max_duration, float(period))
-    if n_steps > MAX_STEPS:
-        raise ConfigError(
-            f"a run of up to {max_duration:g} s (duration_factor x the demo's {duration:g} s "
-            f"+ interactions + duration_margin) at a control period of {float(period):g} s "
-            f"is {n_steps:,} periods, above the limit of {MAX_STEPS:,}",
-            request.pipeline,
-        )
     supervisor = Supervisor(
         sp,
         demo.positions[-1],
