@@ -382,7 +382,9 @@ def test_bad_option_is_a_usage_error_naming_it(models, tmp_path, args, option) -
 
 
 def test_plan_step_cap_says_how_many_steps(models, tmp_path) -> None:
-    res = run(["plan", models["ds"], "-o", tmp_path / "p.parquet", "--dt", "1e-6"])
+    # the shortest period --dt takes, over a time limit the step cap refuses
+    args = ["--dt", "1e-5", "--max-time", "1000"]
+    res = run(["plan", models["ds"], "-o", tmp_path / "p.parquet", *args])
     one_line_error(res, 2, "--dt", "above the limit of 10,000,000")
 
 

@@ -83,10 +83,11 @@ def test_model_meta_rejects_missing_or_inconsistent_demo_arrays(ds_file, tmp_pat
     short = save_model(tmp_path / "b.npz", "model-ds", 1, arrays, model.meta)
     with pytest.raises(DataError, match=rf"'demo_positions' .* shape \({n - 1}, 3\)"):
         load_model_meta(short)
-    # one sample in every per-sample array: consistent for the file layout, not for a demo
+    # one sample in every per-sample array: consistent across the arrays, but the layout's
+    # N must be at least 2 (a demo), refused before the data is read
     arrays = {k: v[:1] if v.ndim and v.shape[0] == n else v for k, v in model.arrays.items()}
     single = save_model(tmp_path / "c.npz", "model-ds", 1, arrays, model.meta)
-    with pytest.raises(DataError, match="model-ds file has demo arrays of inconsistent shapes"):
+    with pytest.raises(DataError, match=r"'demo_t' .* shape \(1,\): N is 1, expected an integer"):
         load_model_meta(single)
     meta = {k: v for k, v in model.meta.items() if k != "dt"}
     no_dt = save_model(tmp_path / "d.npz", "model-ds", 1, model.arrays, meta)
@@ -165,15 +166,15 @@ def test_warm_up_runs_the_kernels_and_times_them() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"n_maps": -1}, "n_maps must be >= 0, got -1"),
-        ({"beta": 0.0}, r"beta must be in \(0, 1\], got 0.0"),
-        ({"beta": 1.0 + 1e-9}, r"beta must be in \(0, 1\]"),
-        ({"rho_fraction": 0.0}, r"rho_fraction must be in \(0, 1\), got 0.0"),
-        ({"rho_fraction": 1.0}, r"rho_fraction must be in \(0, 1\), got 1.0"),
-        ({"tolerance": -1e-12}, "tolerance must be >= 0"),
-        ({"tolerance": float("nan")}, "tolerance must be >= 0, got nan"),
-        ({"n_scan": 2}, "n_scan must be >= 3 and n_golden >= 0"),
-        ({"n_golden": -1}, "n_scan must be >= 3 and n_golden >= 0"),
+        ({"n_maps": -1}, r"n_maps is -1, expected an integer in \[0, 10000\]"),
+        ({"beta": 0.0}, r"beta is 0.0, expected a number in \(0, 1\]"),
+        ({"beta": 1.0 + 1e-9}, r"beta is 1.000000001, expected a number in \(0, 1\]"),
+        ({"rho_fraction": 0.0}, r"rho_fraction is 0.0, expected a number in \(0, 1\)"),
+        ({"rho_fraction": 1.0}, r"rho_fraction is 1.0, expected a number in \(0, 1\)"),
+        ({"tolerance": -1e-12}, r"tolerance is -1e-12, expected a number in \[0, 1\] m"),
+        ({"tolerance": float("nan")}, r"tolerance is nan, expected a number in \[0, 1\] m"),
+        ({"n_scan": 2}, r"n_scan is 2, expected an integer in \[3, 1000\]"),
+        ({"n_golden": -1}, r"n_golden is -1, expected an integer in \[0, 200\]"),
     ],
 )
 def test_fit_settings_refuse_values_outside_their_ranges(kwargs: dict, message: str) -> None:
@@ -190,12 +191,12 @@ def test_fit_settings_accept_their_boundaries() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"beta": 0.0}, "beta must be negative, got 0.0"),
-        ({"p_ratio": 1.0 - 1e-9}, "p_ratio must be >= 1"),
-        ({"p_ratio": float("nan")}, "p_ratio must be >= 1, got nan"),
-        ({"resume_gate": -1e-12}, "resume_gate must be finite and >= 0"),
-        ({"resume_gate": float("inf")}, "resume_gate must be finite and >= 0, got inf"),
-        ({"resume_gate": float("nan")}, "resume_gate must be finite and >= 0, got nan"),
+        ({"beta": 0.0}, r"beta is 0.0, expected a number in \[-100, 0\) 1/s"),
+        ({"p_ratio": 1.0 - 1e-9}, r"p_ratio is 0.999999999, expected a number in \[1, 1000\]"),
+        ({"p_ratio": float("nan")}, r"p_ratio is nan, expected a number in \[1, 1000\]"),
+        ({"resume_gate": -1e-12}, r"resume_gate is -1e-12, expected a number in \[0, 1\] m"),
+        ({"resume_gate": float("inf")}, r"resume_gate is inf, expected a number in \[0, 1\] m"),
+        ({"resume_gate": float("nan")}, r"resume_gate is nan, expected a number in \[0, 1\] m"),
     ],
 )
 def test_pose_ds_settings_refuse_values_outside_their_ranges(kwargs: dict, message: str) -> None:
@@ -215,8 +216,8 @@ def test_pose_ds_settings_boundaries_and_the_paper_s_ds() -> None:
     ("kwargs", "message"),
     [
         ({"variant": "joint6"}, "DMP variant 'joint6', expected one of joint7, cartesian"),
-        ({"n_weights": 1}, "DMP n_weights must be an integer >= 2, got 1"),
-        ({"n_weights": 2.5}, "DMP n_weights must be an integer >= 2, got 2.5"),
+        ({"n_weights": 1}, r"n_weights is 1, expected an integer in \[2, 1000\]"),
+        ({"n_weights": 2.5}, r"n_weights is 2.5, expected an integer in \[2, 1000\]"),
     ],
 )
 def test_dmp_settings_refuse_bad_values(kwargs: dict, message: str) -> None:

@@ -132,13 +132,17 @@ def test_load_planner_dispatches_on_kind(files) -> None:
         (["--perturb", "hold:1-2"], 2, r"--perturb.*expected stop:T0-T1"),
         (["--perturb", "push:1-2:0.1"], 2, r"offset needs 3 or 6"),
         (["--perturb", "stop:3-2"], 2, r"need 0 <= T0 < T1"),
-        (["--dt", "0"], 2, r"'--dt': '0' is out of range; expected a finite number > 0"),
+        (
+            ["--dt", "0"],
+            2,
+            r"'--dt': '0' is out of range; expected a finite number in \[1e-05, 1\] s",
+        ),
         (["--max-linear-speed", "-1"], 2, r"'--max-linear-speed': '-1' is out of range"),
         (
             ["--resume-gate", "-0.001"],
             2,
             r"'--resume-gate': '-0.001' is out of range; "
-            r"expected a finite number >= 0 m",
+            r"expected a finite number in \[0, 1\] m",
         ),
     ],
 )

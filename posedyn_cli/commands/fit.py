@@ -6,21 +6,34 @@ import math
 
 import click
 
-from posedyn_cli.commands.options import FiniteFloat, deferred, non_negative, positive
+from posedyn_cli.commands.options import deferred, ranged
 from posedyn_cli.learning.settings import (
     DEFAULT_MAX_ANGULAR_SPEED,
     DEFAULT_MAX_LINEAR_SPEED,
     DMP_VARIANTS,
+    FORCE_LAM_RANGE,
+    MAX_DMP_WEIGHTS,
+    MAX_MAPS,
     DmpSettings,
     FitSettings,
     PoseDSSettings,
+    field_ranges,
 )
+from posedyn_cli.ranges import Range
 
-#: Most DMP basis functions per dimension (the paper's DMP uses 50; the fit's memory grows
-#: with their square: 10^5 asked for 74.5 GiB).
-MAX_DMP_WEIGHTS = 1000
-#: Most iterative maps of h1 (each costs a pass over the demo; the default is 300).
-MAX_MAPS = 10_000
+__all__ = ["MAX_DMP_WEIGHTS", "MAX_MAPS", "command"]
+
+#: The ranges the settings declare: the options take their bounds from them, and a model
+#: file's header is checked against the same objects when it is read back.
+_FIT = field_ranges(FitSettings)
+_DS = field_ranges(PoseDSSettings)
+_DMP = field_ranges(DmpSettings)
+
+
+def _counts(rng: Range) -> click.IntRange:
+    """The click type of an integer option with the declared range ``rng``."""
+    return click.IntRange(int(rng.min), int(rng.max), min_open=rng.min_open, max_open=rng.max_open)
+
 
 #: Options that only one method uses (parameter names).
 _DS_ONLY = ("n_maps", "match_beta", "rho_fraction", "tolerance", "beta", "p_ratio", "resume_gate")
@@ -81,23 +94,23 @@ def _command_line(ctx: click.Context) -> str:
 )
 @click.option(
     "--dmp-weights",
-    type=click.IntRange(2, MAX_DMP_WEIGHTS),
+    type=_counts(_DMP["n_weights"]),
     **deferred("DMP basis functions per dimension.", DmpSettings.n_weights),
 )
 @click.option(
     "--maps",
     "n_maps",
-    type=click.IntRange(0, MAX_MAPS),
+    type=_counts(_FIT["n_maps"]),
     **deferred("DS: most iterative maps K of h1 (plus two pinning maps).", FitSettings.n_maps),
 )
 @click.option(
     "--match-beta",
-    type=FiniteFloat(0.0, 1.0, lo_open=True),
+    type=ranged(_FIT["beta"]),
     **deferred("DS: matching step factor in (0, 1].", FitSettings.beta),
 )
 @click.option(
     "--rho-fraction",
-    type=FiniteFloat(0.0, 1.0, lo_open=True, hi_open=True),
+    type=ranged(_FIT["rho_fraction"]),
     **deferred(
         "DS: fraction of the diffeomorphism bound rho*|v| < e^0.5/sqrt(2).",
         FitSettings.rho_fraction,
@@ -105,19 +118,19 @@ def _command_line(ctx: click.Context) -> str:
 )
 @click.option(
     "--tolerance",
-    type=non_negative(unit="m"),
+    type=ranged(_FIT["tolerance"]),
     **deferred(
         "DS: stop adding maps once every sample matches within this, m.", FitSettings.tolerance
     ),
 )
 @click.option(
     "--beta",
-    type=FiniteFloat(hi=0.0, hi_open=True, unit="1/s"),
+    type=ranged(_DS["beta"]),
     **deferred("DS: orientation gain beta < 0 of the latent DS, 1/s.", PoseDSSettings.beta),
 )
 @click.option(
     "--p-ratio",
-    type=FiniteFloat(1.0),
+    type=ranged(_DS["p_ratio"]),
     **deferred(
         "DS: a in P = R diag(-1,-a,-a) R^T (pull onto the demo line a times faster).",
         PoseDSSettings.p_ratio,
@@ -125,13 +138,13 @@ def _command_line(ctx: click.Context) -> str:
 )
 @click.option(
     "--force-lam",
-    type=positive(),
+    type=ranged(FORCE_LAM_RANGE),
     default=None,
     help="Force smoothing-spline parameter, > 0 (default: by GCV); DS and DMP.",
 )
 @click.option(
     "--resume-gate",
-    type=non_negative(unit="m"),
+    type=ranged(_DS["resume_gate"]),
     **deferred(
         "DS: d0 (m) of the resume gate: progress along the demo is scaled "
         "by 1/(1+(d/d0)^4) of the off-path distance d, so a displaced tool "

@@ -4,8 +4,14 @@ from __future__ import annotations
 
 import click
 
-from posedyn_cli.commands.options import non_negative, positive
-from posedyn_cli.learning.settings import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED
+from posedyn_cli.commands.options import ranged
+from posedyn_cli.learning.settings import (
+    DEFAULT_MAX_ANGULAR_SPEED,
+    DEFAULT_MAX_LINEAR_SPEED,
+    PLAN_RANGES,
+    PoseDSSettings,
+    field_ranges,
+)
 
 
 @click.command("plan")
@@ -22,11 +28,11 @@ from posedyn_cli.learning.settings import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX
     "--start",
     default=None,
     metavar="x,y,z,qw,qx,qy,qz",
-    help="Start pose in {B} (m, unit quaternion); default: the demo start.",
+    help="Start pose in {B} (m within 1 m of the base, unit quaternion); default: the demo start.",
 )
 @click.option(
     "--dt",
-    type=positive(unit="s"),
+    type=ranged(PLAN_RANGES["dt"]),
     default=None,
     help="Planning period, s; default: the demo's sample period.",
 )
@@ -35,29 +41,30 @@ from posedyn_cli.learning.settings import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX
     multiple=True,
     metavar="SPEC",
     help="stop:T0-T1 (held still) or push:T0-T1:dx,dy,dz[,rx,ry,rz] (moved by that "
-    "offset, m and rad in {B}, over [T0,T1)); repeatable.",
+    "offset, m and rad in {B}, over [T0,T1); at most 0.5 m, pi rad, 2 m/s, 2 pi rad/s, "
+    "what a hand can push); repeatable.",
 )
 @click.option(
     "--max-time",
-    type=positive(unit="s"),
+    type=ranged(PLAN_RANGES["max_time"]),
     default=None,
     help="Rollout time limit, s; default: 3x the demo duration + perturbations + 10 s.",
 )
 @click.option(
     "--max-linear-speed",
-    type=positive(unit="m/s"),
+    type=ranged(PLAN_RANGES["max_linear_speed"]),
     default=None,
     help=f"DS speed cap, m/s (default {DEFAULT_MAX_LINEAR_SPEED}).",
 )
 @click.option(
     "--max-angular-speed",
-    type=positive(unit="rad/s"),
+    type=ranged(PLAN_RANGES["max_angular_speed"]),
     default=None,
     help=f"DS angular speed cap, rad/s (default {DEFAULT_MAX_ANGULAR_SPEED}).",
 )
 @click.option(
     "--resume-gate",
-    type=non_negative(unit="m"),
+    type=ranged(field_ranges(PoseDSSettings)["resume_gate"]),
     default=None,
     help="DS resume gate d0, m (0 = off); default: the model's (fit --resume-gate).",
 )

@@ -28,7 +28,19 @@ from typing import Any
 import numpy as np
 
 from posedyn_cli.errors import DataError
-from posedyn_cli.io.model_file import ArraySpec, ModelFile, save_model
+from posedyn_cli.io.model_file import ArraySpec, Dim, ModelFile, save_model
+from posedyn_cli.learning.settings import (
+    DMP_HEADER_RANGES,
+    DMP_WEIGHT_RANGE,
+    FORCE_LAM_RANGE,
+    MAP_COUNT_RANGE,
+    MAX_DEMO_SAMPLES,
+    MAX_DMP_WEIGHTS,
+    DmpSettings,
+    check_header,
+    field_ranges,
+)
+from posedyn_cli.ranges import Range
 
 DS_KIND = "model-ds"
 DS_VERSION = 1
@@ -37,41 +49,57 @@ DMP_VERSION = 2
 #: The versions of each kind this posedyn reads.
 MODEL_VERSIONS: dict[str, tuple[int, ...]] = {DS_KIND: (1,), DMP_KIND: (1, 2)}
 
+#: K, the diffeomorphism's maps: at most what ``fit --maps`` can write.
+K = Dim("K", MAP_COUNT_RANGE)
+#: N, the demo samples: at least 2, at most what ``fit`` takes.
+N = Dim("N", Range(2, MAX_DEMO_SAMPLES, "1", "the most demo samples fit takes", integer=True))
+#: N - 1, the g1 spline's pieces (checked equal to N - 1 when the model is rebuilt).
+PIECES = Dim(
+    "N-1", Range(1, MAX_DEMO_SAMPLES - 1, "1", "one piece between two demo samples", integer=True)
+)
+#: The DMP's forcing-term rows (7 for ``joint7``, 6 for ``cartesian``) and weights per row.
+DMP_ROWS = Dim("rows", Range(6, 7, "1", "6 (cartesian) or 7 (joint7) dimensions", integer=True))
+DMP_WEIGHTS = Dim(
+    "n_weights", Range(2, MAX_DMP_WEIGHTS, "1", "what fit --dmp-weights takes", integer=True)
+)
+
 #: Arrays of a ``model-ds`` file.
 MODEL_DS_ARRAYS: dict[str, ArraySpec] = {
-    "h1_centers": ArraySpec(("K", 3)),
-    "h1_vectors": ArraySpec(("K", 3)),
-    "h1_rhos": ArraySpec(("K",)),
+    "h1_centers": ArraySpec((K, 3)),
+    "h1_vectors": ArraySpec((K, 3)),
+    "h1_rhos": ArraySpec((K,)),
     "h1_scale": ArraySpec(()),
     "x_end": ArraySpec((3,)),
     "q_end": ArraySpec((4,)),
     "x_a1": ArraySpec((3,)),
     "rot_b1": ArraySpec((3,)),
-    "g1_coef": ArraySpec((4, None, 3)),
-    "demo_t": ArraySpec(("N",)),
-    "demo_positions": ArraySpec(("N", 3)),
-    "demo_quaternions": ArraySpec(("N", 4)),
-    "force_smoothed": ArraySpec(("N",), required=False),
-    "force_raw": ArraySpec(("N",), required=False),
+    "g1_coef": ArraySpec((4, PIECES, 3)),
+    "demo_t": ArraySpec((N,)),
+    "demo_positions": ArraySpec((N, 3)),
+    "demo_quaternions": ArraySpec((N, 4)),
+    "force_smoothed": ArraySpec((N,), required=False),
+    "force_raw": ArraySpec((N,), required=False),
 }
 
 #: Arrays of a ``model-dmp`` file (versions 1 and 2); ``weights`` is (7 or 6, n_weights),
-#: checked against the settings when the model is rebuilt.
+#: checked against the settings when the model is rebuilt, and bounded in magnitude (weights
+#: times 1e300 overflowed the rollout with six lines of numpy warnings).
 MODEL_DMP_ARRAYS: dict[str, ArraySpec] = {
-    "weights": ArraySpec((None, None)),
+    "weights": ArraySpec((DMP_ROWS, DMP_WEIGHTS), values=DMP_WEIGHT_RANGE),
     "start_y": ArraySpec((7,)),
     "goal_y": ArraySpec((7,)),
-    "demo_t": ArraySpec(("N",)),
-    "demo_positions": ArraySpec(("N", 3)),
-    "demo_quaternions": ArraySpec(("N", 4)),
-    "force": ArraySpec(("N",), required=False),
-    "force_raw": ArraySpec(("N",), required=False),
+    "demo_t": ArraySpec((N,)),
+    "demo_positions": ArraySpec((N, 3)),
+    "demo_quaternions": ArraySpec((N, 4)),
+    "force": ArraySpec((N,), required=False),
+    "force_raw": ArraySpec((N,), required=False),
 }
 
 #: The arrays each kind declares; :func:`posedyn_cli.io.model_file.load_model` refuses an
 #: array not listed for the file's kind, a missing required one, and one of another dtype
 #: or shape, before any data is decompressed. ``N`` (demo samples) and ``K``
-#: (diffeomorphism maps) must agree across a file's arrays.
+#: (diffeomorphism maps) must agree across a file's arrays and stay within what ``fit``
+#: can write.
 MODEL_LAYOUTS: dict[str, Mapping[str, ArraySpec]] = {
     DS_KIND: MODEL_DS_ARRAYS,
     DMP_KIND: MODEL_DMP_ARRAYS,
@@ -103,6 +131,9 @@ _DMP_SETTINGS = {
     "execution_time": float,
     "dt": float,
 }
+
+#: The ranges of the DMP's numeric settings (header ``dmp``), as ``fit`` writes them.
+DMP_SETTING_RANGES = {**DMP_HEADER_RANGES, **field_ranges(DmpSettings)}
 
 #: ``model-dmp``/1 statistics: old key -> (SI key, factor to SI; None: degrees to rad).
 _DMP_V1_STATS: dict[str, tuple[str, float | None]] = {
@@ -190,10 +221,11 @@ def dmp_from_file(model: ModelFile) -> dict[str, Any]:
         what = ", ".join(missing) if missing else "the 'dmp' settings"
         raise DataError(f"DMP model file lacks {what}")
     try:
+        settings = check_header(settings, DMP_SETTING_RANGES, "dmp")
         fields: dict[str, Any] = {k: kind(settings[k]) for k, kind in _DMP_SETTINGS.items()}
         stats = dict(model.meta.get("fit_stats", {}))
         fields["stats"] = dmp_stats_v1_to_si(stats) if model.version == 1 else stats
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, OverflowError) as exc:
         raise DataError(f"DMP model file has bad settings ({exc})") from None
     for k in _DMP_ARRAY_FIELDS:
         fields[k] = np.asarray(arrays[k], dtype=np.float64)
@@ -280,7 +312,7 @@ def ds_from_file(model: ModelFile) -> dict[str, Any]:
         values = np.asarray(arrays["force_smoothed"], dtype=np.float64)
         lam = meta.get("force_lam")
         try:
-            lam_value = math.nan if lam is None else float(lam)
+            lam_value = math.nan if lam is None else FORCE_LAM_RANGE.check(lam, "header force_lam")
         except (TypeError, ValueError) as exc:
             raise DataError(f"model-ds file has a bad force_lam ({exc})") from None
         fields.update(

@@ -35,6 +35,7 @@ from posedyn_cli.io.model_codecs import dmp_from_file, dmp_to_file, write_model_
 from posedyn_cli.io.model_file import ModelFile
 from posedyn_cli.learning.force_profile import ForceProfile
 from posedyn_cli.learning.model_checks import check_demo_times, check_dt, check_unit_quaternions
+from posedyn_cli.learning.settings import MAX_DMP_WEIGHTS
 
 if TYPE_CHECKING:
     from posedyn_cli.learning.dmp_planner import DmpPlanner
@@ -43,7 +44,10 @@ VARIANTS = ("joint7", "cartesian")
 #: Distance to the goal under which a finished rollout counts as done, m.
 GOAL_TOLERANCE = 0.003
 #: Most basis functions per dimension a DMP model may hold (``fit --dmp-weights``).
-MAX_WEIGHTS = 1000
+MAX_WEIGHTS = MAX_DMP_WEIGHTS
+#: ``execution_time`` is the demo's duration (``fit_dmp``); a file's may differ from its
+#: ``demo_t`` span by this relative amount (rounding of the subtraction), no more.
+DURATION_TOLERANCE = 1e-9
 #: movement_primitives' default gain of the transformation system.
 DEFAULT_ALPHA_Y = 25.0
 
@@ -238,6 +242,12 @@ def load_dmp(model_file: ModelFile) -> DmpFit:
             raise ValueError("alpha_y, beta_y and execution_time must be finite")
         if not 2 <= n_weights <= MAX_WEIGHTS:
             raise ValueError(f"n_weights is {n_weights}, expected 2 to {MAX_WEIGHTS}")
+        span = float(fit.demo_t[-1] - fit.demo_t[0])
+        if abs(fit.execution_time - span) > DURATION_TOLERANCE * max(span, 1.0):
+            raise ValueError(
+                f"header dmp.execution_time is {fit.execution_time!r} s, expected the demo's "
+                f"duration {span!r} s (demo_t)"
+            )
         if fit.execution_time / fit.dt > MAX_STEPS:
             raise ValueError(
                 f"execution_time / dt is {fit.execution_time / fit.dt:.3g} steps, above {MAX_STEPS}"

@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
-#: The demo sample period a model may hold, s: 100 kHz to 1 Hz.
-MIN_DT, MAX_DT = 1e-5, 1.0
+from posedyn_cli.learning.settings import MAX_DT, MIN_DT
+
+__all__ = ["MAX_DT", "MIN_DT", "check_demo_times", "check_dt", "check_unit_quaternions"]
 #: Tolerance on the norm of a stored unit quaternion.
 UNIT_TOLERANCE = 1e-6
 

@@ -94,6 +94,8 @@ from posedyn_cli.learning.settings import (
     DONE_TOLERANCE,
     FitSettings,
     PoseDSSettings,
+    check_header,
+    field_ranges,
 )
 
 __all__ = [
@@ -214,12 +216,11 @@ class PoseDSModel:
             If the file's structure is not a ``model-ds``/1 one (see
             :func:`posedyn_cli.io.model_codecs.ds_from_file`).
         ValueError
-            If its content is inconsistent (array shapes, sample times, quaternions).
+            If its content is inconsistent (array shapes, sample times, quaternions) or a
+            setting is outside its declared range (the message names the header key).
         """
         f = ds_from_file(model)
-        s = dict(f["settings"])
-        matching = FitSettings(**s.pop("matching", {}))
-        settings = PoseDSSettings(matching=matching, **s)
+        settings = settings_from_header(f["settings"])
         force = None
         if f["force_values"] is not None:
             force = ForceProfile(values=f["force_values"], raw=f["force_raw"], lam=f["force_lam"])
@@ -250,6 +251,34 @@ class PoseDSModel:
     def planner(self, **options: Any) -> PoseDSPlanner:
         """A :class:`PoseDSPlanner` on this model (options as its constructor)."""
         return PoseDSPlanner(self, **options)
+
+
+def settings_from_header(table: Any) -> PoseDSSettings:
+    """The :class:`PoseDSSettings` of a ``model-ds`` header's ``settings`` table.
+
+    Every number is checked against the range its field declares, by its header key
+    (Python's json reads ``Infinity`` and ``NaN``; both are refused); keys missing from an
+    older file take the defaults.
+
+    Raises
+    ------
+    ValueError
+        ``"header settings.<key> is <value>, expected …"``, or an unknown key.
+    """
+    s = check_header(table, field_ranges(PoseDSSettings), "settings")
+    matching = s.pop("matching", {})
+    if not isinstance(matching, dict):
+        raise ValueError(f"header settings.matching is {matching!r}, expected a table")
+    m = check_header(matching, field_ranges(FitSettings), "settings.matching")
+    for cls, keys, where in (
+        (FitSettings, m, "settings.matching"),
+        (PoseDSSettings, s, "settings"),
+    ):
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = sorted(set(keys) - known)
+        if unknown:
+            raise ValueError(f"header {where} has an unknown key {unknown[0]!r}")
+    return PoseDSSettings(matching=FitSettings(**m), **s)
 
 
 def _rotvec_continuous(q: np.ndarray) -> np.ndarray:

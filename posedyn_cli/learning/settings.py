@@ -5,13 +5,27 @@ This module imports nothing heavy (no numpy), so the command line can show the d
 the click options, the learners' constructors) takes its default from here; the click
 options default to ``None`` and leave the value to these dataclasses.
 
+Every number of the settings declares its physical range here, once
+(:class:`~posedyn_cli.ranges.Range` in the field's ``Annotated`` type, or a ``*_RANGE``
+constant beside the setting): the dataclasses check it when built, the ``fit`` command's
+options take their bounds from it, and a model file's header is checked against it when the
+model is read back (:func:`check_header`), so the three cannot drift apart. The limits of
+what a model file may hold (K maps, DMP weights, demo samples, the DMP's time scale) are
+declared here too, beside the setting that bounds what ``fit`` can write.
+
 The measurements behind the values are in ``docs/decisions.md``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import typing
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Annotated, Any
+
+from posedyn_cli.ranges import Range, range_of
 
 __all__ = [
     "DEFAULT_MAX_ANGULAR_SPEED",
@@ -20,10 +34,19 @@ __all__ = [
     "DMP_VARIANTS",
     "DONE_ANGLE",
     "DONE_TOLERANCE",
+    "DMP_HEADER_RANGES",
+    "MAP_COUNT_RANGE",
+    "MAX_DEMO_SAMPLES",
+    "MAX_DMP_WEIGHTS",
+    "MAX_MAPS",
+    "PINNING_MAPS",
     "PLANNERS",
+    "PLAN_RANGES",
     "DmpSettings",
     "FitSettings",
     "PoseDSSettings",
+    "check_header",
+    "field_ranges",
 ]
 
 #: Default linear speed cap of the DS planner, m/s (about twice a layup stroke).
@@ -41,6 +64,67 @@ DEFAULT_RESUME_GATE = 0.004
 PLANNERS = ("ds", "dmp", "offline")
 #: The DMP variants: the paper's seven independent DMPs, or Ude's quaternion DMP.
 DMP_VARIANTS = ("joint7", "cartesian")
+
+
+#: Most iterative maps of h1 ``fit --maps`` takes (each costs a pass over the demo; the
+#: default is 300) ...
+MAX_MAPS = 10_000
+#: ... plus the maps that pin the start and the end point (``fit_pose_ds``'s ``pin``).
+PINNING_MAPS = 2
+#: K, the maps a ``model-ds`` file may hold: what ``fit`` can write. A file holding more is
+#: refused before it is read (2 M identity maps made a ``plan`` step take 122 ms, not 21 µs).
+MAP_COUNT_RANGE = Range(
+    0,
+    MAX_MAPS + PINNING_MAPS,
+    "1",
+    f"fit --maps <= {MAX_MAPS:,} plus {PINNING_MAPS} pinning maps",
+    integer=True,
+)
+#: Most DMP basis functions per dimension (the paper's DMP uses 50; the fit's memory grows
+#: with their square: 10^5 asked for 74.5 GiB).
+MAX_DMP_WEIGHTS = 1000
+#: Most demo samples ``fit`` takes, and so the most a model file holds: a 500 Hz recording of
+#: 33 min; its model file takes ~176 MB (a 100,000-sample one 17.6 MB, docs/scale.md).
+MAX_DEMO_SAMPLES = 1_000_000
+#: The demo sample period a model may hold, s: 100 kHz to 1 Hz.
+MIN_DT, MAX_DT = 1e-5, 1.0
+DT_RANGE = Range(MIN_DT, MAX_DT, "s", "a demo sampled at 100 kHz to 1 Hz")
+#: The longest demo ``fit`` takes, s: ``MAX_DEMO_SAMPLES`` samples at the longest period.
+DEMO_DURATION_RANGE = Range(
+    0.0,
+    MAX_DEMO_SAMPLES * MAX_DT,
+    "s",
+    f"at most {MAX_DEMO_SAMPLES:,} demo samples at most {MAX_DT:g} s apart",
+    min_open=True,
+)
+#: Smoothing parameter of the force spline (weight on the integral of f''^2), s^3: GCV's
+#: grid (``smoothing_spline.lam_grid``) ends at a kernel of 2,000 samples, (2000 step)^4 /
+#: step, 1.6e13 at the longest period fit takes.
+FORCE_LAM_RANGE = Range(
+    0.0, 1e14, "s^3", "GCV's grid reaches 1.6e13 (a 2,000-sample kernel 1 s apart)", min_open=True
+)
+
+
+#: The ranges of ``plan``'s options. Positions are in {B}, the robot's base frame.
+PLAN_RANGES: dict[str, Range] = {
+    "start_position": Range(-1.0, 1.0, "m", "the UR5e reaches 0.85 m from its base, {B}"),
+    "push_offset": Range(-0.5, 0.5, "m", "a hand pushes the tool by tens of centimetres"),
+    "push_rotation": Range(-math.pi, math.pi, "rad", "a rotation vector of at most a half turn"),
+    "push_speed": Range(0.0, 2.0, "m/s", "a human push moves the tool at most ~2 m/s"),
+    "push_angular_speed": Range(
+        0.0, 2.0 * math.pi, "rad/s", "a human push turns the tool at most one turn a second"
+    ),
+    "dt": Range(MIN_DT, MAX_DT, "s", "a planning period of 100 kHz to 1 Hz"),
+    "max_time": Range(
+        0.0, 1e7, "s", "10^7 steps (the rollout cap) at the longest period", min_open=True
+    ),
+    "max_linear_speed": Range(
+        0.0, 1.0, "m/s", "the UR5e's rated tool speed is 1 m/s", min_open=True
+    ),
+    "max_angular_speed": Range(
+        0.0, math.pi, "rad/s", "the UR5e's joints turn at most 180 deg/s", min_open=True
+    ),
+}
 
 
 @dataclass(frozen=True)
@@ -68,27 +152,32 @@ class FitSettings:
         (hundreds of samples) are matched on every sample.
     """
 
-    n_maps: int = 300
-    beta: float = 0.5
-    rho_fraction: float = 0.9
-    n_scan: int = 10
-    n_golden: int = 12
-    tolerance: float = 1e-5
-    max_samples: int = 10_000
+    n_maps: Annotated[
+        int,
+        Range(0, MAX_MAPS, "1", "each map costs a pass over the demo; default 300", integer=True),
+    ] = 300
+    beta: Annotated[float, Range(0.0, 1.0, "1", "a fraction of the error", min_open=True)] = 0.5
+    rho_fraction: Annotated[
+        float,
+        Range(0.0, 1.0, "1", "a fraction of the bound", min_open=True, max_open=True),
+    ] = 0.9
+    n_scan: Annotated[
+        int, Range(3, 1000, "1", "the scan spans four decades; default 10", integer=True)
+    ] = 10
+    n_golden: Annotated[
+        int,
+        Range(0, 200, "1", "0.618^200 is far below a double's resolution", integer=True),
+    ] = 12
+    tolerance: Annotated[
+        float, Range(0.0, 1.0, "m", "a matching distance; the cell's reach is ~1 m")
+    ] = 1e-5
+    max_samples: Annotated[
+        int,
+        Range(2, MAX_DEMO_SAMPLES, "1", "no demo fit takes has more samples", integer=True),
+    ] = 10_000
 
     def __post_init__(self) -> None:
-        if self.n_maps < 0:
-            raise ValueError(f"n_maps must be >= 0, got {self.n_maps}")
-        if not 0.0 < self.beta <= 1.0:
-            raise ValueError(f"beta must be in (0, 1], got {self.beta}")
-        if not 0.0 < self.rho_fraction < 1.0:
-            raise ValueError(f"rho_fraction must be in (0, 1), got {self.rho_fraction}")
-        if not self.tolerance >= 0.0:
-            raise ValueError(f"tolerance must be >= 0, got {self.tolerance}")
-        if self.n_scan < 3 or self.n_golden < 0:
-            raise ValueError("n_scan must be >= 3 and n_golden >= 0")
-        if self.max_samples < 2:
-            raise ValueError(f"max_samples must be >= 2, got {self.max_samples}")
+        _check_ranges(self)
 
 
 @dataclass(frozen=True)
@@ -112,18 +201,20 @@ class PoseDSSettings:
     """
 
     matching: FitSettings = field(default_factory=FitSettings)
-    beta: float = -2.0
-    p_ratio: float = 20.0
-    force_lam: float | None = None
-    resume_gate: float = DEFAULT_RESUME_GATE
+    beta: Annotated[
+        float,
+        Range(-100.0, 0.0, "1/s", "a decay time constant of at least 10 ms", max_open=True),
+    ] = -2.0
+    p_ratio: Annotated[
+        float, Range(1.0, 1000.0, "1", "1: isotropic; a cap 50 times the default 20")
+    ] = 20.0
+    force_lam: Annotated[float | None, FORCE_LAM_RANGE] = None
+    resume_gate: Annotated[
+        float, Range(0.0, 1.0, "m", "a distance off the path; the cell's reach is ~1 m")
+    ] = DEFAULT_RESUME_GATE
 
     def __post_init__(self) -> None:
-        if not self.beta < 0.0:
-            raise ValueError(f"beta must be negative, got {self.beta}")
-        if not self.p_ratio >= 1.0:
-            raise ValueError(f"p_ratio must be >= 1, got {self.p_ratio}")
-        if not (math.isfinite(self.resume_gate) and self.resume_gate >= 0.0):
-            raise ValueError(f"resume_gate must be finite and >= 0, got {self.resume_gate}")
+        _check_ranges(self)
 
 
 @dataclass(frozen=True)
@@ -140,12 +231,99 @@ class DmpSettings:
     """
 
     variant: str = "joint7"
-    n_weights: int = 50
+    n_weights: Annotated[
+        int,
+        Range(
+            2,
+            MAX_DMP_WEIGHTS,
+            "1",
+            "the fit's memory grows with their square; the paper uses 50",
+            integer=True,
+        ),
+    ] = 50
 
     def __post_init__(self) -> None:
         if self.variant not in DMP_VARIANTS:
             raise ValueError(
                 f"DMP variant {self.variant!r}, expected one of " + ", ".join(DMP_VARIANTS)
             )
-        if int(self.n_weights) != self.n_weights or self.n_weights < 2:
-            raise ValueError(f"DMP n_weights must be an integer >= 2, got {self.n_weights!r}")
+        _check_ranges(self)
+
+
+#: The numbers of a ``model-dmp`` file's ``dmp`` header and their ranges: what ``fit``
+#: writes (``alpha_y`` 25 and ``beta_y`` = alpha_y / 4, movement_primitives' defaults).
+DMP_HEADER_RANGES: dict[str, Range] = {
+    "alpha_y": Range(0.0, 1000.0, "1/s", "fit writes 25; a cap 40 times that", min_open=True),
+    "beta_y": Range(0.0, 1000.0, "1/s", "fit writes alpha_y / 4", min_open=True),
+    "execution_time": DEMO_DURATION_RANGE,
+    "dt": DT_RANGE,
+    "force_lam": FORCE_LAM_RANGE,
+}
+#: Largest magnitude of a DMP forcing-term weight a model file may hold: the fit's ridge kept
+#: them under 7.3e4 on the shipped demos (2 to 1,000 weights, both variants); far larger ones
+#: overflow the rollout (weights times 1e300 did).
+DMP_WEIGHT_RANGE = Range(-1e9, 1e9, "1", "fit measured at most 7.3e4 on the shipped demos")
+
+
+_FIELD_RANGES: dict[type, dict[str, Range]] = {}
+
+
+def field_ranges(cls: type) -> dict[str, Range]:
+    """The :class:`Range` of each field of the settings dataclass ``cls`` that declares one.
+
+    Cached, so every caller (the dataclass's own check, the ``fit`` options, the model
+    loader) holds the same objects.
+    """
+    if cls not in _FIELD_RANGES:
+        hints = typing.get_type_hints(cls, include_extras=True)
+        out = {}
+        for f in dataclasses.fields(cls):
+            rng = range_of(hints[f.name])
+            if rng is not None:
+                out[f.name] = rng
+        _FIELD_RANGES[cls] = out
+    return _FIELD_RANGES[cls]
+
+
+def _check_ranges(obj: object) -> None:
+    """Raise ValueError naming the first field of ``obj`` outside its declared range."""
+    for name, rng in field_ranges(type(obj)).items():
+        value = getattr(obj, name)
+        if value is not None:
+            rng.check(value, name)
+
+
+def check_header(
+    values: Mapping[str, Any], ranges: Mapping[str, Range], where: str
+) -> dict[str, Any]:
+    """Check the numbers a model file's header holds against their declared ranges.
+
+    Parameters
+    ----------
+    values : mapping
+        The header table (e.g. a DS's ``settings``); keys without a range are left alone,
+        ``None`` values skipped.
+    ranges : mapping of key to Range
+        :func:`field_ranges` of the settings class, or :data:`DMP_HEADER_RANGES`.
+    where : str
+        The table's dotted name in the header, e.g. ``"settings.matching"``.
+
+    Returns
+    -------
+    dict
+        ``values`` as a dict, integers as ``int`` where the range asks for one.
+
+    Raises
+    ------
+    ValueError
+        ``"header <where>.<key> is <value>, expected a number in <range> (<why>)"``; Python's
+        json reads ``Infinity`` and ``NaN``, and these are always out of range.
+    """
+    out = dict(values)
+    for key, rng in ranges.items():
+        if key not in out or out[key] is None:
+            continue
+        rng.check(out[key], f"header {where}.{key}")
+        if rng.integer:
+            out[key] = int(out[key])
+    return out

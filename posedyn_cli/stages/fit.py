@@ -22,7 +22,13 @@ from posedyn_cli.io.trajectory import WRENCH_COLUMNS, Trajectory, read_trajector
 from posedyn_cli.learning.diffeo_jit import warm_up
 from posedyn_cli.learning.force_profile import demo_force_profile
 from posedyn_cli.learning.pose_ds import fit_pose_ds
-from posedyn_cli.learning.settings import DmpSettings, FitSettings, PoseDSSettings
+from posedyn_cli.learning.settings import (
+    DEMO_DURATION_RANGE,
+    MAX_DEMO_SAMPLES,
+    DmpSettings,
+    FitSettings,
+    PoseDSSettings,
+)
 from posedyn_cli.stages.demo_checks import check_demo_motion
 
 __all__ = ["FitResult", "ds_settings", "dmp_settings", "run_fit"]
@@ -79,6 +85,16 @@ class FitResult:
 
 def check_demo(demo: Trajectory, path: Path, method: str) -> None:
     """Reject demos the method cannot learn (raises DataError naming the file)."""
+    if len(demo) > MAX_DEMO_SAMPLES:
+        raise DataError(
+            f"has {len(demo):,} rows, fit takes at most {MAX_DEMO_SAMPLES:,} demo samples "
+            "(resample the recording)",
+            path,
+        )
+    span = float(demo.t[-1] - demo.t[0])
+    problem = DEMO_DURATION_RANGE.problem(span)
+    if problem is not None:
+        raise DataError(f"column t: the demo's duration {problem}", path)
     check_demo_motion(demo, path)
     p = demo.positions
     gap = float(np.linalg.norm(p[-1] - p[0]))

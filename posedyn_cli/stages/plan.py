@@ -23,12 +23,17 @@ from posedyn_cli.io.trajectory import pose_frame, write_trajectory
 from posedyn_cli.learning.diffeo_jit import cache_place, is_cached
 from posedyn_cli.learning.models import load_model_meta, load_planner
 from posedyn_cli.learning.rollout import Perturbation, RolloutError, rollout
+from posedyn_cli.learning.settings import PLAN_RANGES
 
 __all__ = ["PlanResult", "Perturbation", "parse_perturbation", "parse_start", "rollout", "run_plan"]
 
 
 def parse_perturbation(text: str) -> Perturbation:
-    """Parse ``stop:T0-T1`` or ``push:T0-T1:dx,dy,dz[,rx,ry,rz]`` (raises ConfigError)."""
+    """Parse ``stop:T0-T1`` or ``push:T0-T1:dx,dy,dz[,rx,ry,rz]`` (raises ConfigError).
+
+    A push's offset and speed must lie within :data:`~posedyn_cli.learning.settings.PLAN_RANGES`
+    (what a human push can be).
+    """
     parts = text.split(":")
     kind = parts[0].strip().lower()
     expected = "expected stop:T0-T1 or push:T0-T1:dx,dy,dz[,rx,ry,rz]"
@@ -49,17 +54,41 @@ def parse_perturbation(text: str) -> Perturbation:
         if len(vals) not in (3, 6) or not np.all(np.isfinite(vals)):
             raise ConfigError(f"option --perturb: {text!r}: offset needs 3 or 6 finite numbers")
         offset[: len(vals)] = vals
+        _check_push(text, offset, b - a)
     return Perturbation(kind, a, b, offset)
 
 
+def _check_push(text: str, offset: np.ndarray, duration: float) -> None:
+    """A push within what a human hand can do (:data:`PLAN_RANGES`; raises ConfigError)."""
+    names = ("dx", "dy", "dz", "rx", "ry", "rz")
+    for i, v in enumerate(offset):
+        rng = PLAN_RANGES["push_offset" if i < 3 else "push_rotation"]
+        problem = rng.problem(float(v))
+        if problem is not None:
+            raise ConfigError(f"option --perturb: {text!r}: {names[i]} {problem}")
+    for key, part in (("push_speed", offset[:3]), ("push_angular_speed", offset[3:])):
+        speed = float(np.linalg.norm(part)) / duration
+        problem = PLAN_RANGES[key].problem(speed)
+        if problem is not None:
+            what = key.replace("_", " ")
+            raise ConfigError(f"option --perturb: {text!r}: {what} (offset / (T1-T0)) {problem}")
+
+
 def parse_start(text: str) -> tuple[np.ndarray, np.ndarray]:
-    """Parse ``x,y,z,qw,qx,qy,qz`` (m, unit quaternion within 1e-3; raises ConfigError)."""
+    """Parse ``x,y,z,qw,qx,qy,qz`` (m, unit quaternion within 1e-3; raises ConfigError).
+
+    The position must lie within ``PLAN_RANGES["start_position"]`` (the arm's reach in {B}).
+    """
     try:
         vals = np.array([float(v) for v in text.split(",")])
     except ValueError:
         raise ConfigError(f"option --start: {text!r}: expected x,y,z,qw,qx,qy,qz") from None
     if vals.shape != (7,) or not np.all(np.isfinite(vals)):
         raise ConfigError(f"option --start: {text!r}: expected 7 finite numbers x,y,z,qw,qx,qy,qz")
+    for name, v in zip("xyz", vals[:3], strict=True):
+        problem = PLAN_RANGES["start_position"].problem(float(v))
+        if problem is not None:
+            raise ConfigError(f"option --start: {name} {problem}")
     norm = float(np.linalg.norm(vals[3:]))
     if abs(norm - 1.0) > 1e-3:
         raise ConfigError(
