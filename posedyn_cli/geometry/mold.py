@@ -619,19 +619,71 @@ def height_surface_check(
 
 # ---------------------------------------------------------------------- helpers
 def _load_stl(raw: bytes, path: Path) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
-    """Parse STL bytes into merged vertices and faces; raise DataError if that fails."""
+    """Parse STL bytes into merged vertices and faces; raise DataError if that fails.
+
+    The layout is decided here, not by trimesh's guess: a file whose size matches its
+    binary header's triangle count is binary; anything else must be ASCII text starting
+    with ``solid`` (trimesh would otherwise try to guess a text encoding of a truncated
+    binary file). Every vertex must be finite and within :data:`MESH_EXTENT` of {M}'s
+    origin.
+    """
     import io
 
     if not raw:
         raise DataError("mold file is empty, expected an STL mesh", path)
+    _check_stl_layout(raw, path)
     try:
-        mesh = trimesh.load_mesh(io.BytesIO(raw), file_type="stl", process=True)
+        # unprocessed first: processing drops the faces of a NaN vertex without a word
+        mesh = trimesh.load_mesh(io.BytesIO(raw), file_type="stl", process=False)
     except Exception as exc:  # trimesh raises many types for a malformed file
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise DataError(f"not an STL mesh ({first})", path) from None
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise DataError("holds no triangles: not an STL mesh, or an empty one", path)
+    raw_vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    bad = ~(np.abs(raw_vertices) <= MESH_EXTENT).all(axis=1)  # NaN compares false
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise DataError(
+            f"vertex {raw_vertices[i].tolist()} of triangle {i // 3} ({int(bad.sum())} of "
+            f"{len(raw_vertices)} vertices so), expected finite coordinates within "
+            f"{MESH_EXTENT:g} m of {{M}}'s origin (a mesh in metres; in millimetres?)",
+            path,
+        )
+    mesh.process()  # as trimesh.load_mesh(..., process=True): merged vertices
     return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.intp)
+
+
+#: Largest coordinate of a mold mesh in {M}, m: a mold on the UR5e's table (reach 0.85 m).
+MESH_EXTENT = 100.0
+#: Bytes of a binary STL's header (80 bytes of text, the uint32 triangle count) and of
+#: one triangle record (normal, three vertices: 12 float32; a uint16 attribute).
+_STL_HEADER, _STL_TRIANGLE = 84, 50
+
+
+def _check_stl_layout(raw: bytes, path: Path) -> None:
+    """Refuse bytes that are neither a consistent binary STL nor ASCII STL text."""
+    if len(raw) >= _STL_HEADER:
+        count = int.from_bytes(raw[80:84], "little")
+        expected = _STL_HEADER + _STL_TRIANGLE * count
+        if expected == len(raw):
+            return
+        binary_problem = (
+            f"its binary header declares {count} triangles ({expected} bytes) but the file "
+            f"has {len(raw)} bytes"
+        )
+    else:
+        binary_problem = f"it has {len(raw)} bytes, fewer than a binary STL's 84-byte header"
+    if not raw.lstrip().lower().startswith(b"solid"):
+        raise DataError(f"not an STL mesh: {binary_problem} (truncated or corrupt?)", path)
+    try:
+        raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DataError(
+            f"not an STL mesh: {binary_problem}, and it is not ASCII STL text (UTF-8) either "
+            f"(byte {exc.start} is 0x{raw[exc.start]:02x})",
+            path,
+        ) from None
 
 
 def _orient_faces(v: NDArray[np.float64], f: NDArray[np.intp]) -> NDArray[np.intp]:

@@ -21,17 +21,21 @@ Everything else keeps the template's values and comments.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from posedyn_cli.config import PipelineFile, load_pipeline
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.io.atomic import atomic_path
 from posedyn_cli.io.outputs import check_output_file
 from posedyn_cli.io.trajectory import read_trajectory
+from posedyn_cli.stages.pipeline_tables import check_pipeline
 from posedyn_cli.stages.register import read_mold_pose, run_register
 
 #: The UR5e's built-in force/torque sensor range, N.
@@ -45,6 +49,11 @@ RIGID_PAD_STIFFNESS = 50000.0
 #: Admittance C's force loop gain per control period on the pad, k·dt/b_f (the damping
 #: b_f of the generated pipeline is chosen for it).
 FORCE_LOOP_GAIN = 0.5
+
+
+#: The tables init-pipeline sets keys in: the template must hold them (with every other
+#: key their stages need), so that the written pipeline is the template's but for these.
+TEMPLATE_TABLES = ("mold", "cell", "supervisor", "reproduce", "control.admittance_c")
 
 
 def default_template() -> Path:
@@ -74,6 +83,69 @@ def set_key(text: str, table: str, key: str, value: str) -> str:
     return "".join(lines)
 
 
+def read_template(path: Path) -> str:
+    """The text of a pipeline template, checked as a whole before anything is done with it.
+
+    Raises
+    ------
+    ConfigError
+        If it is missing, not UTF-8 text, empty, not valid TOML, lacks a table of
+        :data:`TEMPLATE_TABLES`, or a table has an unknown key or a bad value (it would
+        not load in the stages as written).
+    """
+    if not path.is_file():
+        raise ConfigError("no such pipeline template (give --template)", path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError("not a pipeline template: not UTF-8 text", path) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot be read ({exc.strerror or type(exc).__name__})", path) from None
+    if not text.strip():
+        raise ConfigError("the pipeline template is empty, expected a pipeline TOML", path)
+    try:
+        tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML ({exc})", path) from None
+    pipeline = load_pipeline(path)
+    for name in TEMPLATE_TABLES:
+        if not _has_table(pipeline, name):
+            raise ConfigError(
+                f"the pipeline template has no [{name}] table (init-pipeline sets keys of "
+                f"[{'], ['.join(TEMPLATE_TABLES)}]; start from pipelines/layup.toml)",
+                path,
+            )
+    check_pipeline(pipeline)
+    return text
+
+
+def _has_table(pipeline: PipelineFile, dotted: str) -> bool:
+    node: object = pipeline.data
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or not isinstance(node.get(part), dict):
+            return False
+        node = node[part]
+    return True
+
+
+def check_written(tmp: Path, output: Path, template: Path) -> None:
+    """Re-read the pipeline written to ``tmp`` (to be renamed onto ``output``) as the stages will.
+
+    Raises
+    ------
+    ConfigError
+        Naming the template, if the written file does not load.
+    """
+    try:
+        written = load_pipeline(tmp)
+        check_pipeline(dataclasses.replace(written, path=output))
+    except ConfigError as exc:
+        reason = str(exc).removeprefix(f"{tmp}: ").removeprefix(f"{output}: ")
+        raise ConfigError(
+            f"the pipeline written from this template would not load ({reason})", template
+        ) from None
+
+
 def _toml_list(v: np.ndarray, digits: int = 6) -> str:
     return "[" + ", ".join(f"{float(x):.{digits}f}" for x in v) + "]"
 
@@ -99,14 +171,14 @@ def init_pipeline(
     Raises
     ------
     ConfigError
-        If the template is missing, or the mold pose text is bad.
+        If the template is missing or not a loadable pipeline (:func:`read_template`), the
+        mold pose is bad, or the written pipeline would not load (nothing is written then).
     DataError
         If the demo has no force or the registration fails.
     """
     stl, demo, output = Path(stl), Path(demo), Path(output)
     tpl = Path(template) if template is not None else default_template()
-    if not tpl.is_file():
-        raise ConfigError("no such pipeline template (give --template)", tpl)
+    text = read_template(tpl)
     check_output_file(output, (stl, demo, tpl))
     tr = read_trajectory(demo)
     if not tr.has_wrench:
@@ -121,7 +193,10 @@ def init_pipeline(
         pos, rot = reg.registration.position, reg.registration.rotation
         warnings += list(reg.warnings)
     else:
-        pos, rot = read_mold_pose(mold_pose)
+        try:
+            pos, rot = read_mold_pose(mold_pose)
+        except ConfigError as exc:
+            raise ConfigError(f"--mold-pose: {exc}") from None
     angle = float(np.linalg.norm(rot))
     fz = tr.wrench[:, 2]
     contact = fz[fz >= 3.0]
@@ -136,14 +211,14 @@ def init_pipeline(
         stl_text = str(rel)
     except ValueError:
         stl_text = str(stl.resolve())
-    text = tpl.read_text(encoding="utf-8")
-    text = text.replace(
-        text.splitlines(keepends=True)[0],
+    header = (
         f"# posedyn pipeline for your own cell: written by posedyn init-pipeline from {demo.name}"
-        f" and {stl.name}.\n",
-        1,
+        f" and {stl.name}.\n"
     )
     text = set_key(text, "mold", "stl", f'"{stl_text}"')
+    first = text.splitlines(keepends=True)[0]
+    # the template's title comment is replaced; a template that starts with a key keeps it
+    text = header + text[len(first) :] if first.lstrip().startswith("#") else header + text
     text = set_key(text, "mold", "position", _toml_list(pos))
     if angle > 0.0:
         text = set_key(text, "mold", "rotation", _toml_list(rot, 8))
@@ -158,6 +233,7 @@ def init_pipeline(
     with atomic_path(output) as tmp:
         tmp.write_text(text, encoding="utf-8")
     if f99 > UR_SENSOR_RANGE:
+        check_written(tmp, output, tpl)
         warnings.append(
             f"the demo presses up to {f99:.0f} N (99th percentile), beyond the "
             f"{UR_SENSOR_RANGE:g} N sensor range: the desired force is clipped to "
