@@ -19,11 +19,13 @@ from pathlib import Path
 
 import click
 import numpy as np
+import pandas as pd
 import pytest
 from click.testing import CliRunner, Result
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from run_dir_fakes import make_run_dir
+from test_import_rtde import write_rtde_csv
 
 from posedyn_cli.cli import cli
 from posedyn_cli.commands.options import FiniteFloat, RangedFloat, RangedList
@@ -135,6 +137,32 @@ def test_import_rtde_tool_offset_1e300_is_refused_with_its_range(tmp_path: Path)
     res = invoke(["import-rtde", tmp_path / "rec.csv", "-o", out, "--tool-offset", "0,0,0.1,4,0,0"])
     one_line_error(res, 2, "'--tool-offset'", "rx is 4.0", ROTATION.describe())
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("column", "value", "words"),
+    [
+        ("actual_TCP_force_2", 1e300, "'actual_TCP_force_2' is 1e+300 at row 7"),
+        ("actual_TCP_force_4", -2e4, "'actual_TCP_force_4' is -20000 at row 7"),
+        ("actual_TCP_pose_0", 1e300, "from the base at row 7, expected metres within 10 m"),
+    ],
+)
+def test_a_recording_with_absurd_numbers_is_a_data_error(
+    tmp_path: Path, column: str, value: float, words: str
+) -> None:
+    csv = tmp_path / "rec.csv"
+    write_rtde_csv(csv)
+    df = pd.read_csv(csv)
+    df.loc[7, column] = value
+    df.to_csv(csv, index=False)
+    out = tmp_path / "demo.parquet"
+    one_line_error(invoke(["import-rtde", csv, "-o", out]), 1, f"{csv}:", words)
+    assert not out.exists()
+    df.loc[7, column] = df.loc[6, column]  # the same file without the bad value imports
+    df.to_csv(csv, index=False)
+    res = invoke(["import-rtde", csv, "-o", out, "--tool-offset", "0,0,0.1"])
+    assert res.exit_code == 0 and out.exists(), res.output
+    assert "path length inf" not in res.output
 
 
 def test_the_library_checks_the_ranges_the_options_check() -> None:

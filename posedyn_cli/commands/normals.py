@@ -7,18 +7,12 @@ from pathlib import Path
 import click
 
 from posedyn_cli.commands.options import deferred, ranged, ranged_list
-from posedyn_cli.ranges import Range
+from posedyn_cli.learning.settings import field_ranges
 from posedyn_cli.stages.normals_settings import NormalsSettings
 from posedyn_cli.workspace import POSITION
 
-#: ``--max-distance``: a demo sample farther from the mold is an error.
-MAX_DISTANCE = Range(
-    0.0, 0.1, "m", "a contact demo lies on the mold: 10 cm off is another frame", min_open=True
-)
-#: ``--min-speed``: below it a sample keeps the last direction of motion.
-MIN_SPEED = Range(0.0, 1.0, "m/s", "below the UR5e's 1 m/s tool speed limit")
-#: ``--smoothing``: the window of the direction-of-motion fit.
-SMOOTHING = Range(0.0, 60.0, "s", "a window of seconds over a stroke, not minutes")
+#: The options' ranges: those the ``[normals]`` keys declare (one declaration for both).
+_RANGES = field_ranges(NormalsSettings)
 
 
 @click.command(name="normals")
@@ -54,7 +48,7 @@ SMOOTHING = Range(0.0, 60.0, "s", "a window of seconds over a stroke, not minute
 )
 @click.option(
     "--max-distance",
-    type=ranged(MAX_DISTANCE),
+    type=ranged(_RANGES["max_distance"]),
     **deferred(
         "Largest accepted distance from a demo sample to the mold, metres.",
         NormalsSettings.max_distance,
@@ -62,7 +56,7 @@ SMOOTHING = Range(0.0, 60.0, "s", "a window of seconds over a stroke, not minute
 )
 @click.option(
     "--min-speed",
-    type=ranged(MIN_SPEED),
+    type=ranged(_RANGES["min_speed"]),
     **deferred(
         "Tangential speed (m/s) below which a sample keeps the last direction of motion.",
         NormalsSettings.min_speed,
@@ -70,7 +64,7 @@ SMOOTHING = Range(0.0, 60.0, "s", "a window of seconds over a stroke, not minute
 )
 @click.option(
     "--smoothing",
-    type=ranged(SMOOTHING),
+    type=ranged(_RANGES["smoothing"]),
     **deferred(
         "Time window (s) of the local quadratic fit that gives the direction of motion.",
         NormalsSettings.smoothing,

@@ -65,6 +65,10 @@ MAX_ROTVEC_ANGLE = 2.0 * np.pi + 1e-6
 #: Largest TCP distance from the base accepted, m (a UR e-series reaches at most 1.3 m).
 MAX_REACH = 10.0
 FORCE_COLUMNS = tuple(f"actual_TCP_force_{i}" for i in range(6))
+#: Ranges of a recorded actual_TCP_force (N) and torque (N·m): far beyond any sensor a UR
+#: carries (the UR5e's own reads 50 N and 10 N·m), so a value outside is a corrupt file.
+RECORDED_FORCE = Range(-5000.0, 5000.0, "N", "100 x the UR5e sensor's 50 N range")
+RECORDED_TORQUE = Range(-1000.0, 1000.0, "N·m", "100 x the UR5e sensor's 10 N·m range")
 #: A recording whose tip travels less than this is motionless, m.
 MIN_TRAVEL = 1e-3
 #: Sampling counts as irregular when a period leaves [1/2, 3/2] × the median.
@@ -219,6 +223,20 @@ def parse_tool_offset(text: str | None) -> np.ndarray:
     return np.array(vals + [0.0] * (6 - len(vals)))
 
 
+def _check_wrench(w: np.ndarray, csv: Path) -> None:
+    """DataError naming the column and row of a recorded force or torque out of its range."""
+    for j, col in enumerate(FORCE_COLUMNS):
+        rng = RECORDED_FORCE if j < 3 else RECORDED_TORQUE
+        bad = ~(np.abs(w[:, j]) <= rng.max)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise DataError(
+                f"column {col!r} is {w[i, j]:.6g} at row {i}, expected a number in "
+                f"{rng.describe()} ({rng.why})",
+                csv,
+            )
+
+
 def _check_timestamps(t: np.ndarray, csv: Path) -> None:
     d = np.diff(t)
     if np.any(d <= 0):
@@ -360,6 +378,8 @@ def import_rtde(
             csv,
         )
     pos, q, fe = _tip_pose_and_wrench(pose, w, off)
+    if w is not None:
+        _check_wrench(w, csv)
     trel = t - t[0]
     dt_all = np.diff(trel)
     period_in = float(np.median(dt_all))
