@@ -9,6 +9,7 @@ dotted key. Modules that own a part of the pipeline define the dataclass for it.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import tomllib
 import types
@@ -195,8 +196,14 @@ def _coerce(value: Any, tp: Any, where: str, path: Path) -> Any:
     raise TypeError(f"unsupported config type {_type_name(tp)} at {where}")
 
 
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    # resolving the string annotations is most of a table's read time: once per class
+    return typing.get_type_hints(cls, include_extras=True)
+
+
 def _build(cls: type[T], table: dict[str, Any], where: str, path: Path) -> T:
-    hints = typing.get_type_hints(cls, include_extras=True)
+    hints = _hints(typing.cast(Any, cls))  # a class is hashable; mypy sees type[T] as not
     known = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(set(table) - set(known))
     if unknown:
