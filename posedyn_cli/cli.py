@@ -35,6 +35,7 @@ COMMANDS = {
     "fit": "Fit a pose DS (or the DMP baseline) to a demonstration.",
     "import_rtde": "Convert a UR recording (record.py or ur_rtde) to a demo trajectory.",
     "init_pipeline": "Write a pipeline TOML for your own cell from a recording and mold STL.",
+    "mold": "Build a mold STL from a recording's contact trace (no CAD needed).",
     "normals": "Build the reference trajectory: demo positions, mold normals.",
     "plan": "Roll a model's planner out kinematically (Fig. 7).",
     "register": "Estimate the mold's pose in {B} from a recording's contact samples.",
