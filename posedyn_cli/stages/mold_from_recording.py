@@ -253,11 +253,15 @@ def contact_samples(demo: Trajectory, contact_force: float, source: Path) -> NDA
     touching = fz >= contact_force
     n = int(touching.sum())
     if n < MIN_CONTACT_SAMPLES:
+        what = (
+            "the force pulls on the tool throughout (a payload?), it never presses on a surface"
+            if fz.max() < 0
+            else "a motion in free space touches no surface to build a mold from"
+        )
         raise DataError(
             f"{n} contact samples (fz >= {contact_force:g} N; fz runs {fz.min():.1f} to "
             f"{fz.max():.1f} N over {len(fz)} samples), expected at least "
-            f"{MIN_CONTACT_SAMPLES}: a motion in free space touches no surface to build a "
-            "mold from",
+            f"{MIN_CONTACT_SAMPLES}: {what}",
             source,
         )
     return touching
