@@ -257,10 +257,16 @@ def test_check_dt_takes_periods_from_100_khz_to_1_hz(value, ok: bool) -> None:
 
 
 def test_check_dt_refuses_what_is_not_a_number() -> None:
-    with pytest.raises(ValueError, match=r"^dt is None, expected a number of seconds$"):
+    with pytest.raises(
+        ValueError, match=r"^dt is None, expected a number of seconds in \[1e-05, 1\] s$"
+    ):
         check_dt(None)
-    with pytest.raises(ValueError, match=r"^dt is 'fast', expected a number of seconds$"):
+    with pytest.raises(
+        ValueError, match=r"^dt is 'fast', expected a number of seconds in \[1e-05, 1\] s$"
+    ):
         check_dt("fast")
+    with pytest.raises(ValueError, match=r"^dt is True, expected a number of seconds"):
+        check_dt(True)  # float(True) would be 1 s
 
 
 def test_check_unit_quaternions_names_the_first_bad_row() -> None:

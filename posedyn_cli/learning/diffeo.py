@@ -455,7 +455,8 @@ def check_bound(vectors: np.ndarray, rhos: np.ndarray) -> None:
         If a product is not finite or not below the bound, or ``ρ_j`` is not positive.
     """
     rhos = np.asarray(rhos, dtype=np.float64)
-    prod = rhos * np.linalg.norm(np.asarray(vectors, dtype=np.float64), axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is inf: refused below
+        prod = rhos * np.linalg.norm(np.asarray(vectors, dtype=np.float64), axis=1)
     if not (np.all(np.isfinite(prod)) and np.all(prod < RHO_V_BOUND) and np.all(rhos > 0)):
         worst = float(np.max(np.where(np.isfinite(prod), prod, np.inf))) if prod.size else 0.0
         raise DiffeomorphismBoundError(

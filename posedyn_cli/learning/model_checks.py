@@ -7,12 +7,11 @@ checks are about the values, raise ``ValueError`` and are shared by the DS and t
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
-from posedyn_cli.learning.settings import MAX_DT, MIN_DT
+from posedyn_cli.learning.settings import DT_RANGE, MAX_DT, MIN_DT
 
 __all__ = ["MAX_DT", "MIN_DT", "check_demo_times", "check_dt", "check_unit_quaternions"]
 #: Tolerance on the norm of a stored unit quaternion.
@@ -20,21 +19,28 @@ UNIT_TOLERANCE = 1e-6
 
 
 def check_dt(value: Any, what: str = "dt") -> float:
-    """The model's demo period as a float in [MIN_DT, MAX_DT] s (raises ValueError)."""
+    """The model's demo period as a float in ``DT_RANGE`` (raises ValueError).
+
+    A number or a numeric string; a bool (which ``float`` would read as 0 or 1) is refused.
+    """
+    expected = f"expected a sample period in {DT_RANGE.describe()}"
     try:
+        if isinstance(value, bool):
+            raise TypeError
         dt = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{what} is {value!r}, expected a number of seconds") from None
-    if not (math.isfinite(dt) and MIN_DT <= dt <= MAX_DT):
         raise ValueError(
-            f"{what} is {dt!r} s, expected a sample period in [{MIN_DT:g}, {MAX_DT:g}] s"
-        )
+            f"{what} is {value!r}, expected a number of seconds in {DT_RANGE.describe()}"
+        ) from None
+    if not DT_RANGE.contains(dt):
+        raise ValueError(f"{what} is {dt!r} s, {expected}")
     return dt
 
 
 def check_unit_quaternions(q: np.ndarray, name: str) -> None:
     """Raise ValueError unless every row of ``q`` (…, 4) is a unit quaternion."""
-    norms = np.linalg.norm(np.asarray(q, dtype=np.float64).reshape(-1, 4), axis=1)
+    with np.errstate(over="ignore"):  # a huge component gives an inf norm, refused below
+        norms = np.linalg.norm(np.asarray(q, dtype=np.float64).reshape(-1, 4), axis=1)
     bad = np.flatnonzero(np.abs(norms - 1.0) > UNIT_TOLERANCE)
     if bad.size:
         raise ValueError(

@@ -163,4 +163,9 @@ def load_model(path: str | Path) -> PoseDSModel | DmpFit:
         return _ds_from_file(model, path)
     from posedyn_cli.learning.dmp_model import load_dmp
 
-    return load_dmp(model)
+    try:
+        return load_dmp(model)
+    except DataError as exc:
+        if exc.path is not None:
+            raise
+        raise DataError(str(exc), path) from None
