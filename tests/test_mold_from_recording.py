@@ -396,6 +396,7 @@ def test_the_tip_model_matters_a_compliant_tip_read_as_rigid_sinks(tmp_path) -> 
     band = _band(xy, mine.bounds)
     dz = mine.height_at(band) - _bump(band)[0]
     sink = 4e-4 * 12.0 * np.cos(0.26)  # along the tilted tool axis, seen along z
+    print(f"read as rigid: median dz {np.median(dz) * 1e3:.3f} mm, the sink {sink * 1e3:.3f} mm")
     assert np.median(dz) == pytest.approx(-sink, abs=1e-3)
 
 
