@@ -427,3 +427,12 @@ def test_the_fit_takes_the_slope_across_a_straight_stroke_from_the_normals() -> 
     assert with_slopes.height(probe)[0] == pytest.approx(0.1 + 0.2 * 0.02, abs=2e-4)
     # heights on a line alone leave the cross slope to the tension: flat
     assert without.height(probe)[0] == pytest.approx(0.1, abs=2e-4)
+
+
+def test_the_recording_as_output_is_refused_and_kept(tmp_path) -> None:
+    demo = tmp_path / "demo.parquet"
+    demo.write_bytes(DEMO2.read_bytes())
+    res = _run("mold", "--from-recording", demo, "-o", demo)
+    assert res.exit_code == 2, res.output
+    assert len(res.stderr.strip().splitlines()) == 1 and "is the input" in res.stderr
+    assert demo.read_bytes() == DEMO2.read_bytes()

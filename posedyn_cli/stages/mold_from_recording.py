@@ -21,6 +21,7 @@ how much and how far from the trace.
 from __future__ import annotations
 
 import math
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,7 @@ from posedyn_cli.geometry.tip_contact import BallTip, TcpOnBall, contact_surface
 from posedyn_cli.io.atomic import atomic_path
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
+from posedyn_cli.ranges import range_of
 from posedyn_cli.sim.config import CellConfig
 from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 
@@ -203,11 +205,15 @@ def _recorded_cell(meta: dict[str, Any]) -> tuple[float, float] | None:
     cell = meta.get("cell")
     if not isinstance(cell, dict):
         return None
-    r, k = cell.get("tip_radius"), cell.get("pad_stiffness")
-    ok = all(isinstance(v, int | float) and math.isfinite(v) for v in (r, k))
-    if not ok or not (1e-3 <= float(r) <= 0.05 and 1.0 <= float(k) <= 1e6):  # type: ignore[arg-type]
-        return None
-    return float(r), 1.0 / float(k)  # type: ignore[arg-type]
+    hints = typing.get_type_hints(CellConfig, include_extras=True)
+    values: list[float] = []
+    for key in ("tip_radius", "pad_stiffness"):
+        rng = range_of(hints[key])
+        value = cell.get(key)
+        if not isinstance(value, int | float) or rng is None or not rng.contains(value):
+            return None
+        values.append(float(value))  # within the [cell] key's own range
+    return values[0], 1.0 / values[1]
 
 
 def trace_tangents(xy: NDArray[np.float64], step: float = TANGENT_STEP) -> NDArray[np.float64]:
