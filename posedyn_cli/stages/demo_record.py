@@ -44,7 +44,7 @@ from posedyn_cli.errors import ConfigError, DataError, SimulationError
 from posedyn_cli.geometry.mold import MoldConfig
 from posedyn_cli.geometry.quaternion import matrix_from_quat, quat_from_matrix
 from posedyn_cli.interfaces.planner import MAX_STEPS, steps_for
-from posedyn_cli.io.outputs import check_output_file
+from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.run_dir import file_sha256
 from posedyn_cli.io.trajectory import pose_frame, read_trajectory, write_trajectory
 from posedyn_cli.sim.config import CellConfig, Demo2Config, OperatorConfig, StrokeConfig
@@ -188,6 +188,7 @@ def stroke_path(stroke: StrokeConfig, s: _Setup) -> np.ndarray:
     return path
 
 
+@writes_outputs("output")
 def record_demo1(
     pipeline_path: str | Path, output: str | Path, seed: int = 0, progress: bool | None = None
 ) -> DemoResult:
@@ -334,6 +335,7 @@ DEMO2_WRENCH = {
 }
 
 
+@writes_outputs("output")
 def record_demo2(
     pipeline_path: str | Path,
     reference: str | Path,

@@ -17,7 +17,7 @@ import numpy as np
 
 from posedyn_cli import __version__
 from posedyn_cli.errors import ConfigError, DataError
-from posedyn_cli.io.outputs import check_output_file
+from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import WRENCH_COLUMNS, Trajectory, read_trajectory
 from posedyn_cli.learning.diffeo_jit import warm_up
 from posedyn_cli.learning.force_profile import demo_force_profile
@@ -142,6 +142,7 @@ def dmp_settings(variant: str | None = None, n_weights: int | None = None) -> Dm
         raise ConfigError(f"fit settings: {exc}") from None
 
 
+@writes_outputs("out_path")
 def run_fit(
     demo_path: str | Path,
     out_path: str | Path,

@@ -44,7 +44,7 @@ from posedyn_cli.geometry.quaternion import (
     quat_rotate,
     quat_slerp,
 )
-from posedyn_cli.io.outputs import check_output_file
+from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import WRENCH_COLUMNS, pose_frame, write_trajectory
 from posedyn_cli.io.ur_recording import numeric_column, read_ur_table
 from posedyn_cli.ranges import Range
@@ -296,6 +296,7 @@ def _still_tail(t: np.ndarray, pos: np.ndarray) -> float:
     return float(t[-1] - t[int(np.nonzero(far)[0][-1])])
 
 
+@writes_outputs("output")
 def import_rtde(
     csv: str | Path,
     output: str | Path,
@@ -377,9 +378,9 @@ def import_rtde(
             f"row {i}, expected metres within {MAX_REACH:g} m",
             csv,
         )
-    pos, q, fe = _tip_pose_and_wrench(pose, w, off)
     if w is not None:
         _check_wrench(w, csv)
+    pos, q, fe = _tip_pose_and_wrench(pose, w, off)
     trel = t - t[0]
     dt_all = np.diff(trel)
     period_in = float(np.median(dt_all))

@@ -33,7 +33,7 @@ import numpy as np
 from posedyn_cli.config import PipelineFile, load_pipeline
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.io.atomic import atomic_path
-from posedyn_cli.io.outputs import check_output_file
+from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import read_trajectory
 from posedyn_cli.stages.pipeline_tables import check_pipeline
 from posedyn_cli.stages.register import read_mold_pose, run_register
@@ -159,6 +159,7 @@ class InitResult:
     warnings: tuple[str, ...]
 
 
+@writes_outputs("output")
 def init_pipeline(
     stl: str | Path,
     demo: str | Path,
@@ -215,10 +216,10 @@ def init_pipeline(
         f"# posedyn pipeline for your own cell: written by posedyn init-pipeline from {demo.name}"
         f" and {stl.name}.\n"
     )
-    text = set_key(text, "mold", "stl", f'"{stl_text}"')
     first = text.splitlines(keepends=True)[0]
     # the template's title comment is replaced; a template that starts with a key keeps it
     text = header + text[len(first) :] if first.lstrip().startswith("#") else header + text
+    text = set_key(text, "mold", "stl", f'"{stl_text}"')
     text = set_key(text, "mold", "position", _toml_list(pos))
     if angle > 0.0:
         text = set_key(text, "mold", "rotation", _toml_list(rot, 8))
@@ -232,8 +233,8 @@ def init_pipeline(
     text = set_key(text, "control.admittance_c", "damping", f"{damping:g}")
     with atomic_path(output) as tmp:
         tmp.write_text(text, encoding="utf-8")
-    if f99 > UR_SENSOR_RANGE:
         check_written(tmp, output, tpl)
+    if f99 > UR_SENSOR_RANGE:
         warnings.append(
             f"the demo presses up to {f99:.0f} N (99th percentile), beyond the "
             f"{UR_SENSOR_RANGE:g} N sensor range: the desired force is clipped to "

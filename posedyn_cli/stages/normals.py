@@ -34,7 +34,7 @@ from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.frames import frame_from_z_and_y_hint, tangent_component
 from posedyn_cli.geometry.mold import MoldConfig, MoldSurface
 from posedyn_cli.geometry.quaternion import make_continuous, quat_from_matrix
-from posedyn_cli.io.outputs import check_output_file
+from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import Trajectory, pose_frame, read_trajectory, write_trajectory
 from posedyn_cli.stages.normals_settings import NormalsSettings
 from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
@@ -263,6 +263,7 @@ def local_velocity(
     return np.asarray(coef[:, 1, :] / scale, dtype=np.float64)
 
 
+@writes_outputs("output")
 def run_normals(
     demo_path: str | Path,
     output: str | Path,

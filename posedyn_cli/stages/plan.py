@@ -18,7 +18,7 @@ import numpy as np
 
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.interfaces.planner import MAX_STEPS, steps_for
-from posedyn_cli.io.outputs import check_output_file
+from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import pose_frame, write_trajectory
 from posedyn_cli.learning.diffeo_jit import cache_place, is_cached
 from posedyn_cli.learning.models import load_model_meta, load_planner
@@ -110,6 +110,7 @@ class PlanResult:
     final_distance: float
 
 
+@writes_outputs("out_path")
 def run_plan(
     model_path: str | Path,
     out_path: str | Path,
