@@ -221,12 +221,15 @@ def recording_from_path(
         fn[inb] = 0.0
         lift = 0.0015 * np.sin(np.pi * (tr[inb] - tb) / 0.06)
         pos[inb] += lift[:, None] * np.interp(tr[inb], [0, 1e9], [1, 1])[:, None] * n0
-    # the contact wrench F_e (tool on surface) in {B}: press along -n, drag along the motion
+    # the contact wrench F_e (tool on surface) in {B}: press along the local -n, drag along
+    # the motion
+    n_loc = np.column_stack([np.interp(s_path, path_t, normal[:, k]) for k in range(3)])
+    n_loc /= np.linalg.norm(n_loc, axis=1, keepdims=True)
     vel = np.gradient(pos, tr, axis=0)
-    vel -= np.einsum("ij,j->i", vel, n0)[:, None] * n0
+    vel -= np.einsum("ij,ij->i", vel, n_loc)[:, None] * n_loc
     sp = np.linalg.norm(vel, axis=1, keepdims=True)
     drag = np.where(sp > 1e-3, vel / np.maximum(sp, 1e-12), 0.0)
-    fe_b = -fn[:, None] * n0 + friction * fn[:, None] * drag
+    fe_b = -fn[:, None] * n_loc + friction * fn[:, None] * drag
     tcp_force = np.zeros((n, 6))
     tcp_force[:, :3] = -fe_b + rng.normal(0, 0.4, (n, 3))
     tcp_force[:, 3:] = rng.normal(0, 0.02, (n, 3))

@@ -2,10 +2,12 @@
 
 The contact samples (normal force ``fz`` of F_e at least ``contact_force``; every sample
 if the demo has no wrench) are fitted to the mesh by
-:func:`posedyn_cli.geometry.registration.register_mold`. A fit whose RMS residual is over
-``max_residual`` is refused: the recording does not lie on this mold (another STL, the
-TCP not at the tip, a tool offset missing, millimetres). The result is written as a small
-JSON file (``mold-pose/1``) that ``reproduce --mold-pose`` and ``init-pipeline`` read.
+:func:`posedyn_cli.geometry.registration.register_mold`: their positions, and the contact
+force's direction as the evidence of the surface normal (a press pins the tilt by it). A
+fit whose RMS residual is over ``max_residual`` is refused: the recording does not lie on
+this mold (another STL, the TCP not at the tip, a tool offset missing, millimetres). The
+result is written as a small JSON file (``mold-pose/1``) that ``reproduce --mold-pose``
+and ``init-pipeline`` read.
 """
 
 from __future__ import annotations
@@ -18,7 +20,13 @@ import numpy as np
 
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.mold import MoldSurface
-from posedyn_cli.geometry.registration import Registration, register_mold
+from posedyn_cli.geometry.quaternion import matrix_from_quat
+from posedyn_cli.geometry.registration import (
+    ForceEvidence,
+    Registration,
+    path_evidence,
+    register_mold,
+)
 from posedyn_cli.io.atomic import atomic_path
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import read_trajectory
@@ -62,16 +70,33 @@ class RegisterResult:
 
 def contact_points(path: str | Path, contact_force: float = 3.0) -> np.ndarray:
     """Tool-tip positions in {B} of a demo's contact samples (all if it has no wrench)."""
+    return contact_samples(path, contact_force)[0]
+
+
+def contact_samples(
+    path: str | Path, contact_force: float = 3.0
+) -> tuple[np.ndarray, ForceEvidence | None]:
+    """The contact samples' tool-tip positions ({B}) and their forces' evidence of the normal.
+
+    The evidence (:func:`~posedyn_cli.geometry.registration.path_evidence`) is None when
+    the demo has no wrench (then every sample counts as a contact sample). Samples that
+    read a contact force while moving along its line (the end of the approach, a retreat)
+    are not on the surface yet and are left out.
+    """
     tr = read_trajectory(path)
     if not tr.has_wrench:
-        return tr.positions
+        return tr.positions, None
     if tr.wrench_frame not in ("E", None):
         raise DataError(
             f"the wrench is in {{{tr.wrench_frame}}}, expected the contact wrench "
             "in {E} (import-rtde writes it so)",
             path,
         )
-    return tr.positions[tr.wrench[:, 2] >= contact_force]
+    contact = tr.wrench[:, 2] >= contact_force
+    force_b = np.einsum("nij,nj->ni", matrix_from_quat(tr.quaternions), tr.wrench[:, :3])
+    evidence = path_evidence(tr.t, tr.positions, force_b, contact)
+    keep = evidence.on_surface
+    return tr.positions[contact][keep], evidence.subset(keep)
 
 
 @writes_outputs("output")
@@ -96,7 +121,7 @@ def run_register(
         raise ConfigError(f"--max-residual: expected a positive distance in m, got {max_residual}")
     if output is not None:
         check_output_file(output, (demo, stl))
-    pts = contact_points(demo, contact_force)
+    pts, evidence = contact_samples(demo, contact_force)
     if len(pts) < MIN_POINTS:
         raise DataError(
             f"{len(pts)} contact samples (normal force >= {contact_force:g} N), "
@@ -104,7 +129,7 @@ def run_register(
             demo,
         )
     mold = MoldSurface.from_stl(stl)
-    reg = register_mold(mold, pts, guess=guess, offset=offset)
+    reg = register_mold(mold, pts, guess=guess, offset=offset, evidence=evidence)
     if not reg.rms <= max_residual:
         raise DataError(
             f"the contact samples do not fit the mold {Path(stl).name}: RMS "
@@ -114,18 +139,23 @@ def run_register(
             demo,
         )
     warnings = []
+    flat = _is_flat_where_touched(mold, pts, reg)
     if reg.sd_position > WEAK_POSITION or reg.sd_rotation > WEAK_ROTATION:
+        why = (
+            "on a plane the points pin only the height and the tilt"
+            if flat
+            else "a short path over a gently curved surface leaves it sliding"
+        )
         warnings.append(
             f"the contact path pins the mold pose only to "
             f"{reg.sd_position * 1e3:.1f} mm / {np.rad2deg(reg.sd_rotation):.2f} deg "
-            "(1 sd): one stroke on a gently curved mold leaves it sliding; record "
-            "a sweep over the mold for the registration"
+            f"(1 sd): {why}; record a sweep over the mold for the registration"
         )
     if reg.unconstrained:
         warnings.append(
-            f"the points leave {', '.join(reg.unconstrained)} free (a flat or "
-            "symmetric surface): they were kept at the start (the footprint "
-            "centred under the points)"
+            f"the evidence leaves {', '.join(reg.unconstrained)} free "
+            f"({'a plane' if flat else 'a symmetric surface where touched'}): they were kept "
+            "at the start (level, the footprint centred under the points, or --guess)"
         )
     res = RegisterResult(reg, Path(stl), mold.sha256 or "", tuple(warnings))
     if output is not None:
@@ -146,6 +176,14 @@ def run_register(
         with atomic_path(output) as tmp:
             tmp.write_text(json.dumps(doc, indent=2) + "\n")
     return res
+
+
+def _is_flat_where_touched(mold: MoldSurface, pts: np.ndarray, reg: Registration) -> bool:
+    """Whether the mesh's normals where the points touch it agree within 1 degree."""
+    q = mold.nearest((pts - reg.position) @ reg.matrix)
+    mean = q.normal.mean(axis=0)
+    mean /= np.linalg.norm(mean)
+    return bool(np.min(q.normal @ mean) >= np.cos(np.deg2rad(1.0)))
 
 
 def read_mold_pose(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
