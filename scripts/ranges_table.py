@@ -24,6 +24,9 @@ from typing import Any
 import click
 
 from posedyn_cli.cli import cli
+from posedyn_cli.io.model_codecs import DMP_SETTING_RANGES, MODEL_LAYOUTS
+from posedyn_cli.io.model_file import Dim
+from posedyn_cli.learning.settings import FitSettings, PoseDSSettings, field_ranges
 from posedyn_cli.ranges import Range
 from posedyn_cli.stages.pipeline_tables import NumericKey, numeric_keys
 
@@ -38,9 +41,11 @@ run `.venv/bin/python scripts/ranges_table.py` after changing a range (a test ch
 that this page is up to date).
 
 A value outside its range is refused when it is read, by its dotted key or its option,
-with the range and the reason: a pipeline key or an option with exit code 2 (a usage or
-configuration error), with nothing written. NaN and ±inf are outside every range.
-`(a, b]` excludes `a`; `[i]` stands for every element of an array.
+with the range and the reason, and nothing is written. One convention for the exit code:
+what the user typed or configured (an option, a pipeline key) is a usage error, exit 2; a
+data file (a model file's header or arrays, a demo, an STL, a run directory) is bad data,
+exit 1. NaN and ±inf are outside every range. `(a, b]` excludes `a`; `[i]` stands for
+every element of an array.
 """
 
 
@@ -148,6 +153,39 @@ def option_rows() -> list[str]:
     return rows
 
 
+def model_rows() -> list[str]:
+    """One Markdown row per bounded number of a model file: header keys, then array sizes."""
+    rows = []
+    headers = [
+        ("model-ds", "settings", field_ranges(PoseDSSettings)),
+        ("model-ds", "settings.matching", field_ranges(FitSettings)),
+        ("model-dmp", "dmp", DMP_SETTING_RANGES),
+    ]
+    for kind, table, ranges in headers:
+        for key in sorted(ranges):
+            r = ranges[key]
+            rows.append(
+                f"| {kind} | header `{table}.{key}` | {_cell(r.unit)} | {_interval(r)} | "
+                f"{_cell(r.why)} |"
+            )
+    for kind in sorted(MODEL_LAYOUTS):
+        dims: dict[str, Range] = {}
+        for name, spec in MODEL_LAYOUTS[kind].items():
+            for d in spec.shape:
+                if isinstance(d, Dim):
+                    dims.setdefault(d.name, d.range)
+            if spec.values is not None:
+                r = spec.values
+                rows.append(
+                    f"| {kind} | values of `{name}` | {_cell(r.unit)} | {_interval(r)} | "
+                    f"{_cell(r.why)} |"
+                )
+        for name in sorted(dims):
+            r = dims[name]
+            rows.append(f"| {kind} | length `{name}` | | {_interval(r)} | {_cell(r.why)} |")
+    return rows
+
+
 def render() -> str:
     """The whole page."""
     lines = [
@@ -163,6 +201,15 @@ def render() -> str:
         "| command | option | unit | range | why |",
         "|---|---|---|---|---|",
         *option_rows(),
+        "",
+        "## Model files",
+        "",
+        "Checked when a model file is read, before its arrays are inflated (lengths) or",
+        "used (values); a file outside them is refused as bad data (exit 1).",
+        "",
+        "| kind | number | unit | range | why |",
+        "|---|---|---|---|---|",
+        *model_rows(),
         "",
     ]
     return "\n".join(lines)

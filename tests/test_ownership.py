@@ -184,11 +184,17 @@ def test_reproduce_batch_refuses_one_rows_output_inside_anothers(inputs, tmp_pat
     _refused([*args, "--no-progress"], 2, "lies inside the output", tmp_path)
 
 
-@pytest.mark.parametrize("cmd", ["reproduce-offline", "fit", "compare"])
+def _sweep_args(i: dict[str, Path], out: Path) -> list:
+    args = ["sweep", "--pipeline", i["pipeline"], "--demo", i["demo2"], "--planner", "offline"]
+    return [*args, "--scenario", "nominal", "--grid", "cell.friction=[0.4, 0.5]", "-o", out]
+
+
+@pytest.mark.parametrize("cmd", ["reproduce-offline", "fit", "compare", "sweep"])
 def test_an_output_inside_an_existing_run_directory_is_refused(inputs, tmp_path, cmd) -> None:  # noqa: F811
     run = make_run_dir(tmp_path / "run")
-    target = run / ("inner" if cmd.startswith("reproduce") else "out.file")
-    _refused(COMMANDS[cmd](inputs, target), 1, "lies inside", tmp_path)
+    target = run / ("inner" if cmd in ("reproduce-offline", "sweep") else "out.file")
+    args = _sweep_args(inputs, target) if cmd == "sweep" else COMMANDS[cmd](inputs, target)
+    _refused(args, 1, "lies inside", tmp_path)
 
 
 def test_a_second_writer_of_one_output_fails_at_once(inputs, tmp_path) -> None:  # noqa: F811

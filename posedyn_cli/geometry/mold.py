@@ -39,7 +39,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from posedyn_cli.errors import DataError
-from posedyn_cli.ranges import Range
+from posedyn_cli.workspace import POSITION, ROTATION
 
 #: Numbers of nearest centroids tried in turn for the queries not yet proven complete.
 _K_TIERS = (8, 32)
@@ -63,14 +63,8 @@ class MoldConfig:
     """
 
     stl: str
-    position: Annotated[
-        tuple[float, float, float],
-        Range(-2, 2, "m", "a mold within reach of a UR5e (0.85 m) mounted at {B}"),
-    ] = (0.0, 0.0, 0.0)
-    rotation: Annotated[
-        tuple[float, float, float],
-        Range(-np.pi, np.pi, "rad", "a rotation vector of at most pi rad"),
-    ] = (0.0, 0.0, 0.0)
+    position: Annotated[tuple[float, float, float], POSITION] = (0.0, 0.0, 0.0)
+    rotation: Annotated[tuple[float, float, float], ROTATION] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         if not all(np.isfinite(self.position)):

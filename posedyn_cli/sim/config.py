@@ -13,6 +13,7 @@ from typing import Annotated
 
 from posedyn_cli.interfaces.robot import ToolGeometry
 from posedyn_cli.ranges import Range
+from posedyn_cli.workspace import CONTROL_PERIOD
 
 Six = tuple[float, float, float, float, float, float]
 
@@ -74,12 +75,7 @@ class CellConfig:
     timestep: Annotated[
         float, Range(1e-4, 1e-2, "s", "what MuJoCo integrates stably for this arm and tool")
     ]
-    control_period: Annotated[
-        float,
-        Range(
-            1e-4, 0.1, "s", "from the physics step's floor to a 10 Hz loop (UR e-series 0.002 s)"
-        ),
-    ]
+    control_period: Annotated[float, CONTROL_PERIOD]
     kp: Annotated[
         Six,
         Range(0, 1e6, "N·m/rad", "a stiff joint servo; UR5e joints hold 150 N·m", min_open=True),

@@ -18,6 +18,7 @@ from posedyn_cli.control.supervisor import SupervisorParams
 from posedyn_cli.errors import ConfigError
 from posedyn_cli.learning.settings import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX_LINEAR_SPEED
 from posedyn_cli.ranges import Range
+from posedyn_cli.workspace import CONTROL_PERIOD
 
 Six = tuple[float, float, float, float, float, float]
 Three = tuple[float, float, float]
@@ -113,12 +114,7 @@ class ReproduceConfig:
         What ``--repeats`` varies.
     """
 
-    control_period: Annotated[
-        float,
-        Range(
-            1e-4, 0.1, "s", "from the physics step's floor to a 10 Hz loop (UR e-series 0.002 s)"
-        ),
-    ] = 0.02
+    control_period: Annotated[float, CONTROL_PERIOD] = 0.02
     max_linear_speed: Annotated[float, _LINEAR_SPEED] = 0.25
     max_angular_speed: Annotated[float, _ANGULAR_SPEED] = 1.0
     planner_max_linear_speed: Annotated[float, _LINEAR_SPEED] = DEFAULT_MAX_LINEAR_SPEED
