@@ -188,7 +188,16 @@ class MetricSettings:
     settle_time : float
         Time (s) after each contact onset left out of the maximum force error (paper: 0.5 s).
     completion_tolerance : float
-        Distance (m) of the final tool tip to the demo end point that counts as completed.
+        Distance (m) of the final tool tip to the demo end point that counts as reached
+        (``end_reached``; one of the conditions of the outcome ``completed``,
+        :mod:`posedyn_cli.outcome`).
+    completion_coverage : float
+        Share of the demo path (0 … 1) a run must traverse in contact (``coverage``) to be
+        ``completed``: a run that reaches the end without following the path did not do the
+        task.
+    completion_min_duration : float
+        Shortest run (s) that can be ``completed``; a shorter one is also left out of
+        ``compare``'s means (nothing was measured in it).
     coverage_tolerance : float
         A contact sample farther than this (m) from the demo path does not count as
         traversing it.
@@ -196,7 +205,7 @@ class MetricSettings:
         Arc-parameter jumps (m) between consecutive samples larger than this are not counted
         as traversed (the projection jumped between nearby parts of the path).
     completion_axes : {"contact", "all", "tangent"}
-        How the final distance to the end point is measured for ``completed``. ``"contact"``
+        How the final distance to the end point is measured for ``end_reached``. ``"contact"``
         (default): as the supervisor's done rule reads it
         (:meth:`posedyn_cli.control.supervisor.Supervisor.end_distance`), with its component
         along the final tool axis z_E left out when the last sample is in contact (the tip
@@ -216,6 +225,12 @@ class MetricSettings:
     completion_tolerance: Annotated[
         float, Range(0, 0.1, "m", "a few mm; 10 cm is not at the end", min_open=True)
     ] = 0.003
+    completion_coverage: Annotated[
+        float, Range(0, 1, "1", "a share of the demo path length", min_open=True)
+    ] = 0.9
+    completion_min_duration: Annotated[
+        float, Range(0, 3600, "s", "a task takes seconds; an hour is no floor")
+    ] = 1.0
     coverage_tolerance: Annotated[
         float, Range(0, 0.1, "m", "a few mm; 10 cm is not on the path", min_open=True)
     ] = 0.005
@@ -233,8 +248,13 @@ class MetricSettings:
         for name in ("contact_force", "completion_tolerance", "coverage_tolerance", "max_arc_step"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        if not self.settle_time >= 0:
-            raise ValueError(f"settle_time must be >= 0, got {self.settle_time!r}")
+        for name in ("settle_time", "completion_min_duration"):
+            if not getattr(self, name) >= 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not 0 < self.completion_coverage <= 1:
+            raise ValueError(
+                f"completion_coverage must be in (0, 1], got {self.completion_coverage!r}"
+            )
 
 
 def _rms(v: NDArray[np.float64]) -> float:
@@ -317,9 +337,11 @@ def compute_run_metrics(
         over every sample (pulls included, as the paper's pose-error plots) and
         ``position_rmse_outside_m``, ``orientation_rmse_outside_rad`` over every sample
         outside INTERACTION;
-        ``final_distance_m`` and ``completed`` (within ``completion_tolerance`` of the demo's
-        last position); ``coverage`` (share of the demo path length, 0 … 1, covered by the
-        arc parameter between consecutive EXECUTE samples in contact and on the path);
+        ``final_distance_m`` and ``end_reached`` (within ``completion_tolerance`` of the
+        demo's last position; whether the run *completed* is the outcome's to say,
+        :func:`posedyn_cli.outcome.decide_outcome`); ``coverage`` (share of the demo path
+        length, 0 … 1, covered by the arc parameter between consecutive EXECUTE samples in
+        contact and on the path);
         ``interactions`` (per grab: times, arc parameters of grab, release and recontact,
         ``resume_distance_m`` = arc at recontact − arc at release, positive forward along
         the demo, NaN when the run ended before recontact), ``resume_distances_m`` and
@@ -411,7 +433,7 @@ def compute_run_metrics(
         "impact_ratio": impact_ratio,
         "final_distance_m": final_distance,
         **extra,
-        "completed": bool(done_distance <= st.completion_tolerance),
+        "end_reached": bool(done_distance <= st.completion_tolerance),
         "coverage": coverage,
         "demo_length_m": path.length,
         "n_interactions": len(interactions),

@@ -26,6 +26,7 @@ from posedyn_cli.io.run_dir import (
 )
 from posedyn_cli.io.trajectory import Trajectory, pose_frame
 from posedyn_cli.metrics import compute_run_metrics
+from posedyn_cli.outcome import decide_outcome
 from posedyn_cli.viz.rerun_log import write_run_rrd
 
 PIPELINE_SHA = "a" * 64
@@ -99,6 +100,9 @@ def make_run_dir(
         events.append(Event(float(df["t"].iloc[-1]), "abort", reason=abort_reason or "stop"))
     ev = events_frame(events)
     metrics = compute_run_metrics(df, ev, demo)
+    metrics.update(
+        decide_outcome("aborted" if aborted else "done", abort_reason, metrics).as_metrics()
+    )
     metrics.update(overrides or {})
     info = RunInfo(
         planner=planner,

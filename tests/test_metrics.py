@@ -99,10 +99,10 @@ def test_rmse_and_completion_of_a_simple_run() -> None:
     assert m["position_rmse_m"] == pytest.approx(0.001, abs=1e-12)
     assert m["orientation_rmse_rad"] == pytest.approx(0.0, abs=1e-7)
     assert m["force_rmse_n"] == pytest.approx(0.2, abs=1e-9)
-    assert m["completed"] is True
+    assert m["end_reached"] is True
     assert m["coverage"] == pytest.approx(1.0, abs=1e-9)
     df2, _ = simple_run(offset=0.004)  # ends 4 mm from the end point
-    assert compute_run_metrics(df2, events_frame([]), demo)["completed"] is False
+    assert compute_run_metrics(df2, events_frame([]), demo)["end_reached"] is False
 
 
 def test_max_force_error_leaves_out_first_half_second_of_each_contact() -> None:
@@ -149,7 +149,7 @@ def test_coverage_counts_the_path_once_and_only_in_contact() -> None:
     )
     m = compute_run_metrics(df, events_frame([]), demo)
     assert m["coverage"] == pytest.approx(0.6, abs=1e-9)
-    assert m["completed"] is True
+    assert m["end_reached"] is True
 
 
 def test_covered_length_skips_jumps_and_invalid_pairs() -> None:

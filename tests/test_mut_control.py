@@ -546,7 +546,8 @@ def test_safety_limits_are_exclusive_at_their_values() -> None:
     s.update(2.0, FAR, Z3, Z3, 0.0, False)  # exactly the duration
     assert s.subtask == Subtask.REACH
     s.update(2.25, FAR, Z3, Z3, 1.0, False)
-    assert s.abort_reason == "task not completed within 2.0 s"
+    assert s.subtask == Subtask.INCOMPLETE and s.abort_reason is None
+    assert s.events[-1].reason == "time limit: task not completed within 2.0 s"
 
 
 def test_done_distance_is_inclusive_and_reported_in_mm() -> None:

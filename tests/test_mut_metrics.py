@@ -50,7 +50,7 @@ def test_every_scalar_of_a_late_starting_run() -> None:
     assert m["max_impact_force_n"] == pytest.approx(10.2)
     assert m["impact_ratio"] == pytest.approx(1.02)
     assert m["final_distance_m"] == pytest.approx(0.001, abs=1e-12)
-    assert m["completed"] is True
+    assert m["end_reached"] is True
     assert m["demo_length_m"] == pytest.approx(0.1)
     assert m["n_interactions"] == 0 and math.isnan(m["resume_distance_max_m"])
 
@@ -167,7 +167,7 @@ def test_contact_force_and_completion_thresholds_are_inclusive() -> None:
     # 3 mm (the completion tolerance) beside the demo's end
     df, demo = _quarter_second_run(np.full(5, 3.0), np.full(5, 3.0), sub, y_last=0.003)
     m = compute_run_metrics(df, events_frame([]), demo, MetricSettings(max_arc_step=0.05))
-    assert m["final_distance_m"] == 0.003 and m["completed"] is True
+    assert m["final_distance_m"] == 0.003 and m["end_reached"] is True
     assert m["coverage"] == pytest.approx(1.0)
 
 

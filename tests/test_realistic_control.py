@@ -123,22 +123,22 @@ def test_tangent_completion_leaves_out_the_offset_along_the_tool_axis() -> None:
     full = compute_run_metrics(df, events_frame([]), demo, MetricSettings(completion_axes="all"))
     # the default reads the done rule's distance: tangent while the last sample presses
     pressed = compute_run_metrics(df, events_frame([]), demo)
-    assert df["fn"].iloc[-1] >= 3.0 and pressed["completed"] is True
+    assert df["fn"].iloc[-1] >= 3.0 and pressed["end_reached"] is True
     lifted = df.copy()
     lifted.loc[lifted.index[-1], "fn"] = 0.0
-    assert compute_run_metrics(lifted, events_frame([]), demo)["completed"] is False
+    assert compute_run_metrics(lifted, events_frame([]), demo)["end_reached"] is False
     tangent = compute_run_metrics(
         df, events_frame([]), demo, MetricSettings(completion_axes="tangent")
     )
-    assert full["completed"] is False and full["final_distance_m"] == pytest.approx(0.0035)
-    assert tangent["completed"] is True
+    assert full["end_reached"] is False and full["final_distance_m"] == pytest.approx(0.0035)
+    assert tangent["end_reached"] is True
     assert tangent["final_tangent_distance_m"] == pytest.approx(0.0, abs=1e-12)
     assert tangent["final_distance_m"] == full["final_distance_m"]
     assert tangent["position_rmse_m"] == pytest.approx(full["position_rmse_m"])
     df["y"] = df["y"] + 0.004  # 4 mm sideways is still incomplete
     assert (
         compute_run_metrics(df, events_frame([]), demo, MetricSettings(completion_axes="tangent"))[
-            "completed"
+            "end_reached"
         ]
         is False
     )

@@ -140,7 +140,10 @@ def test_interaction_ds_resumes_near_the_release_dmp_runs_as_it_is(data, tmp_pat
     assert res.exit_code == 0, res.output
     m = _metrics(out_dmp)
     assert m["planner"] == "dmp" and not m["aborted"] and m["abort_reason"] is None
-    assert m["completed"] and m["end_state"] == "done"
+    # it ends at the end point, but it skipped part of the path: not the task done
+    assert m["end_state"] == "done" and m["end_reached"]
+    assert m["outcome"] == "incomplete" and not m["completed"]
+    assert "under completion_coverage 90 %" in m["outcome_reason"]
     ev = pd.read_parquet(out_dmp / "events.parquet")
     moves = ev[ev["kind"] == "transition"]
     assert list(zip(moves["from_subtask"], moves["to_subtask"], strict=True)) == [

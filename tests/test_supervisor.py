@@ -205,7 +205,9 @@ def test_safety_stops() -> None:
     s = Supervisor(SupervisorParams(), END, max_duration=1.0)
     for k in range(30):
         s.update(0.1 * k, Z, Z, Z, float(k), False)
-    assert s.subtask == S.ABORTED and "within 1.0 s" in s.abort_reason
+    # the time limit is not a safety stop: the run ends incomplete, its reason in the event
+    assert s.subtask == S.INCOMPLETE and s.abort_reason is None
+    assert "time limit" in s.events[-1].reason and "within 1.0 s" in s.events[-1].reason
 
 
 def _controllers(start: S, max_duration: float = 30.0, **sup: float) -> EpisodeControllers:

@@ -94,10 +94,8 @@ def command(
         resume_gate=resume_gate,
         announce=lambda message: click.echo(f"posedyn: {message}", err=True),
     )
-    state = "reached the end" if res.done else "stopped at --max-time before the end"
     click.echo(
-        f"plan: {res.n_steps} steps, {res.duration:.2f} s, {state} "
-        f"({res.final_distance * 1e3:.2f} mm from the end point); "
+        f"plan: {res.n_steps} steps, {res.duration:.2f} s, {res.outcome}: {res.outcome_reason}; "
         f"median step {res.median_step_time * 1e6:.1f} us"
     )
     click.echo(f"wrote {res.path}")

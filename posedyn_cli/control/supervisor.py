@@ -4,7 +4,9 @@ States (:class:`~posedyn_cli.interfaces.subtask.Subtask`; the names are their la
 ``reach`` (subtask 1, free space → contact, α = 0.18), ``execute`` (subtask 2, in
 contact, α = 1), ``interact`` (subtask 3, a human holds the tool), and the terminal states
 ``done`` (the end reached), ``incomplete`` (a time-driven planner finished its rollout but
-the tool did not reach the end) and ``aborted`` (a safety stop).
+the tool did not reach the end, or the run reached its time limit) and ``aborted`` (a
+safety stop). Whether the *task* was done is decided from these and the metrics by
+:func:`posedyn_cli.outcome.decide_outcome`.
 
 Rules (thresholds from the ``[supervisor]`` table; paper values in brackets):
 
@@ -49,7 +51,8 @@ Measured in the cell (ds, interaction, 10 repeats): supervisor interactions per 
 
 Safety stops (each aborts the run with a message): a contact-force magnitude over
 ``max_contact_force`` [the 50 N sensor range], no progress along the demo for
-``stall_time`` outside an interaction, no completion within ``max_duration``. A joint or
+``stall_time`` outside an interaction. No completion within ``max_duration`` ends the run
+as incomplete ("time limit: …"), not as a safety stop. A joint or
 speed limit is reported by the robot (``SimulationError``) and handled by the caller via
 :meth:`Supervisor.abort`.
 """
@@ -207,6 +210,24 @@ class SupervisorParams:
             raise ValueError("release_force_y must be below enter_force_y (hysteresis)")
 
 
+def initial_subtask(normal_force: float, params: SupervisorParams) -> Subtask:
+    """The subtask a run starts in, from the contact force measured at its start pose.
+
+    EXECUTE when the tool presses on the surface (``|f_z| ≥ contact_force``, the rule that
+    ends a reach), REACH otherwise: a run that starts at the demo's first pose is not in
+    contact because the scenario says so, e.g. when the demo starts with its approach
+    above the surface.
+
+    Parameters
+    ----------
+    normal_force : float
+        The contact force along z_E at the start pose, N (``F_e,z``, read from S_out).
+    params : SupervisorParams
+        The thresholds (``contact_force``).
+    """
+    return EXECUTE if abs(float(normal_force)) >= params.contact_force else REACH
+
+
 #: Share of ``max_contact_force`` that a desired force is clipped to by default: room for
 #: the force controller's overshoot and the sensor noise below the safety stop.
 DESIRED_FORCE_SHARE = 0.8
@@ -223,7 +244,7 @@ class Supervisor:
     end_position : ndarray, shape (3,)
         The demo's end point in {B}, m.
     max_duration : float
-        Run time after which the run is aborted, s.
+        Run time after which the run ends as incomplete (its time limit), s.
     last_index : float
         Demo index of the end sample (N − 1): a stall there ends the run as incomplete (a
         time-driven planner at the end of its rollout), a stall elsewhere aborts it.
@@ -401,7 +422,10 @@ class Supervisor:
             )
             return self.subtask
         if t > self.max_duration:
-            self.abort(t, f"task not completed within {self.max_duration:.1f} s")
+            # not a safety stop: the run ran to its time limit without reaching the end
+            self._go(
+                t, INCOMPLETE, f"time limit: task not completed within {self.max_duration:.1f} s"
+            )
             return self.subtask
         if demo_index >= self._best_index + p.stall_progress or self.subtask == INTERACT:
             self._best_index = max(self._best_index, demo_index)

@@ -1,9 +1,13 @@
 """``compare``: turn run directories into planner × scenario tables and check golden metrics.
 
 Each row is one planner on one scenario. A metric is shown as mean ± sample standard
-deviation over the row's runs that were not aborted (runs where the metric is undefined,
-e.g. the resume distance of a run without interaction, are left out of that metric);
-aborted runs are counted in their own column and listed in a table of their own.
+deviation over the row's usable runs (runs where the metric is undefined, e.g. the resume
+distance of a run without interaction, are left out of that metric); aborted runs are
+counted in their own column and listed in a table of their own, and so are the runs whose
+figures mean nothing for the row (``unusable_reason`` in ``metrics.json``, decided by
+:func:`posedyn_cli.outcome.decide_outcome`: a run shorter than ``completion_min_duration``,
+a run whose scenario's perturbation never happened): counted in a "left out" column, listed,
+not averaged in.
 
 Runs made with different pipeline files (``pipeline_sha256`` differs) are refused: their
 numbers are not comparable in one table. The runs of a sweep (``posedyn sweep``) are the
@@ -428,12 +432,20 @@ class Row:
     point: str = ""
     runs: list[RunDir] = field(default_factory=list)
     aborted: list[RunDir] = field(default_factory=list)
+    left_out: list[RunDir] = field(default_factory=list)
     stats: dict[str, Stat] = field(default_factory=dict)
 
     @property
     def n_runs(self) -> int:
-        """All runs of the row, aborted ones included."""
-        return len(self.runs) + len(self.aborted)
+        """All runs of the row, aborted and left-out ones included."""
+        return len(self.runs) + len(self.aborted) + len(self.left_out)
+
+
+def unusable_reason(run: RunDir) -> str | None:
+    """Why a run's figures mean nothing for its row (``metrics.json``'s
+    ``unusable_reason``), or None for a usable run."""
+    reason = run.metrics.get("unusable_reason")
+    return str(reason) if reason else None
 
 
 @dataclass(frozen=True)
@@ -597,11 +609,17 @@ def aggregate(runs: Sequence[RunDir]) -> list[Row]:
     for r in runs:
         point = point_label(r)
         row = rows.setdefault((r.planner, r.scenario, point), Row(r.planner, r.scenario, point))
-        (row.aborted if r.aborted else row.runs).append(r)
+        if r.aborted:
+            row.aborted.append(r)
+        elif unusable_reason(r) is not None:
+            row.left_out.append(r)
+        else:
+            row.runs.append(r)
     for row in rows.values():
         for m in METRICS:
             row.stats[m.key] = _stat([_metric_value(r, m) for r in row.runs])
-        row.stats[ABORTED_KEY] = _stat([0.0] * len(row.runs) + [1.0] * len(row.aborted))
+        usable = len(row.runs) + len(row.left_out)
+        row.stats[ABORTED_KEY] = _stat([0.0] * usable + [1.0] * len(row.aborted))
         row.stats[ABORT_TIME_KEY] = _stat([float(a.metrics["duration_s"]) for a in row.aborted])
     return sorted(
         rows.values(),
@@ -647,14 +665,17 @@ def _cell(s: Stat, m: MetricColumn) -> str:
 
 
 def results_table(rows: Sequence[Row]) -> str:
-    """The Markdown table of the rows (mean ± std over non-aborted runs)."""
+    """The Markdown table of the rows (mean ± std over the usable runs; a "left out"
+    column when some run was left out)."""
     points = any(r.point for r in rows)
+    left = any(r.left_out for r in rows)
     head = [
         "planner",
         "scenario",
         *(["sweep point"] if points else []),
         "runs",
         "aborted",
+        *(["left out"] if left else []),
         *(m.label for m in METRICS),
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -665,6 +686,7 @@ def results_table(rows: Sequence[Row]) -> str:
             *([r.point] if points else []),
             str(len(r.runs)),
             str(len(r.aborted)),
+            *([str(len(r.left_out))] if left else []),
             *(_cell(r.stats[m.key], m) for m in METRICS),
         ]
         lines.append("| " + " | ".join(cells) + " |")
@@ -686,6 +708,38 @@ def aborted_table(rows: Sequence[Row]) -> str:
             f"| `{a.path}` | {a.planner} | {a.scenario} | {a.metrics.get('seed', '—')} "
             f"| {dur if dur is None else f'{dur:.2f}'} | "
             f"{a.metrics.get('abort_reason') or '—'} |"
+        )
+    return "\n".join(lines)
+
+
+def left_out_table(rows: Sequence[Row]) -> str:
+    """The Markdown table of the runs left out of the means, or a sentence saying there
+    were none."""
+    left = [a for r in rows for a in r.left_out]
+    if not left:
+        return "No run was left out."
+    lines = [
+        "| run directory | planner | scenario | seed | outcome | why left out |",
+        "|---|---|---|---|---|---|",
+    ]
+    for a in left:
+        lines.append(
+            f"| `{a.path}` | {a.planner} | {a.scenario} | {a.metrics.get('seed', '—')} "
+            f"| {a.metrics.get('outcome', '—')} | {unusable_reason(a)} |"
+        )
+    return "\n".join(lines)
+
+
+def incomplete_table(rows: Sequence[Row]) -> str:
+    """The Markdown table of the usable runs that did not complete, with their reason."""
+    runs = [a for r in rows for a in r.runs if a.metrics.get("outcome") == "incomplete"]
+    if not runs:
+        return "No usable run was incomplete."
+    lines = ["| run directory | planner | scenario | seed | reason |", "|---|---|---|---|---|"]
+    for a in runs:
+        lines.append(
+            f"| `{a.path}` | {a.planner} | {a.scenario} | {a.metrics.get('seed', '—')} "
+            f"| {a.metrics.get('outcome_reason') or '—'} |"
         )
     return "\n".join(lines)
 
@@ -746,14 +800,24 @@ def markdown_document(rows: Sequence[Row], runs: Sequence[RunDir]) -> str:
             "",
             "## Results",
             "",
-            "Mean ± sample standard deviation over the runs that were not aborted; "
-            "aborted runs are counted, listed below and not averaged in.",
+            "Mean ± sample standard deviation over the usable runs: aborted runs, and "
+            "runs whose figures mean nothing for their row (shorter than the completion "
+            "floor, a scenario's perturbation that never happened), are counted, listed "
+            "below and not averaged in.",
             "",
             results_table(rows),
             "",
             "## Aborted runs",
             "",
             aborted_table(rows),
+            "",
+            "## Runs left out",
+            "",
+            left_out_table(rows),
+            "",
+            "## Incomplete runs",
+            "",
+            incomplete_table(rows),
             "",
             "## The paper's figures",
             "",
@@ -774,7 +838,10 @@ def markdown_document(rows: Sequence[Row], runs: Sequence[RunDir]) -> str:
             "- Max abs force error 'after 0.5 s' leaves out the first 0.5 s after each contact "
             "onset (ours); 'after motion start' leaves out only the first 0.5 s of the run (the "
             "paper's 'except for the beginning of motion'); both over the execute subtask.",
-            "- Completion: the run ended within 3 mm of the demo's end point. Coverage: share of "
+            "- Completion: the run's outcome is `completed`: it ended within the completion "
+            "tolerance (3 mm) of the demo's end point, traversed at least the completion "
+            "coverage (90 %) of the demo path in contact and lasted at least the completion "
+            "floor (1 s), by default (`[metrics]`; posedyn_cli/outcome.py). Coverage: share of "
             "the demo path length traversed in contact (projected arc parameter).",
             "- Resume distance: per run, the largest |arc length along the demo| between the point "
             "where the operator released the arm and the point where it touched the mold again.",
@@ -894,11 +961,11 @@ def result_frame(rows: Sequence[Row]) -> pd.DataFrame:
     for r in rows:
         rec: dict[str, object] = {"planner": r.planner, "scenario": r.scenario}
         if any(x.point for x in rows):
-            sweep = _sweep((r.runs or r.aborted)[0])
+            sweep = _sweep((r.runs or r.aborted or r.left_out)[0])
             rec["point"] = sweep.get("sweep_point", "")
             for k, v in (sweep.get("sweep_params") or {}).items():
                 rec[k] = v
-        rec.update(runs=len(r.runs), aborted=len(r.aborted))
+        rec.update(runs=len(r.runs), aborted=len(r.aborted), left_out=len(r.left_out))
         for m in METRICS:
             s = r.stats[m.key]
             rec[f"{m.key}_mean"] = s.mean
@@ -935,9 +1002,18 @@ def golden_rows(rows: Sequence[Row]) -> list[GoldenRow]:
         hold a mean over fewer runs than the row's, without a word.
     """
     check_golden_metrics(rows)
+    left = [(r, a) for r in rows for a in r.left_out]
+    if left:
+        row, run = left[0]
+        raise DataError(
+            f"{len(left)} run(s) left out of the means ({row.planner}/{row.scenario}: "
+            f"{unusable_reason(run)}): golden metrics are made from usable runs only; "
+            "rerun them or leave them out",
+            run.path / METRICS_FILE,
+        )
     out = []
     for r in rows:
-        period = _control_period([*r.runs, *r.aborted])
+        period = _control_period([*r.runs, *r.aborted, *r.left_out])
         floors = {m.key: m.floor for m in METRICS} | {ABORTED_KEY: 0.0}
         floors |= {k: period for k in _DURATION_KEYS}
         metrics: dict[str, Expectation] = {}
@@ -1075,6 +1151,14 @@ def check_golden(
         else:
             report.problems.append(text)
     measured = {(r.planner, r.scenario): r for r in rows}
+    for r in rows:
+        for a in r.left_out:
+            # the golden rows were made from usable runs only (golden_rows): a run that
+            # stopped meaning anything (too short, its perturbation missed) is a change
+            report.problems.append(
+                f"{r.planner}/{r.scenario}: run left out of the means ({unusable_reason(a)}): "
+                f"{a.path}"
+            )
     for g in golden.rows:
         row = measured.get((g.planner, g.scenario))
         if row is None:
@@ -1326,6 +1410,8 @@ def _compare_runs(
         doc = markdown_document(rows, runs)
         frame = result_frame(rows)
         table_md = results_table(rows) + "\n\n" + aborted_table(rows)
+        if any(r.left_out for r in rows):
+            table_md += "\n\n" + left_out_table(rows)
     expectations = golden_rows(rows) if write_golden_to is not None else []  # before any write
     # all outputs are written to temporary files first and renamed only when every one of
     # them was written: a failure leaves none of them, not a mixed set

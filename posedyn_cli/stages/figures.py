@@ -286,7 +286,12 @@ def _draw(
                 s = row.stats.get(key)
                 if s is not None and math.isfinite(s.mean):
                     stats[label] = (s.mean, s.std if math.isfinite(s.std) else 0.0)
-            note = f"{len(row.aborted)}/{row.n_runs} aborted" if row.aborted else ""
+            notes = [
+                f"{len(group)}/{row.n_runs} {what}"
+                for group, what in ((row.aborted, "aborted"), (row.left_out, "left out"))
+                if group
+            ]
+            note = ", ".join(notes)
             bar_rows.append((row.planner, row.scenario, stats, note))
         drawing = vf.compare_figure(bar_rows, labels)
         drawing.sources = [str(r.path) for r in all_runs]

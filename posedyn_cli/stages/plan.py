@@ -5,7 +5,9 @@ except while a perturbation is active. ``stop:T0-T1`` holds the robot still over
 [T0, T1) (the planner keeps being stepped with the held pose); ``push:T0-T1:dx,dy,dz[,rx,ry,rz]``
 moves it away from where it was at T0 by the offset (m in {B}; rotation vector in rad, {B})
 linearly over [T0, T1), ignoring the planner. The rollout ends when the planner reports
-``done`` (DS: within 3 mm of the end point) or at ``max_time``.
+``done`` (DS: within 3 mm of the end point) or at ``max_time``; it is ``completed``
+(``outcome`` in the plan's metadata) only if it moved before it was done
+(:func:`posedyn_cli.outcome.decide_plan_outcome`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from posedyn_cli.learning.diffeo_jit import cache_place, is_cached
 from posedyn_cli.learning.models import load_model_meta, load_planner
 from posedyn_cli.learning.rollout import Perturbation, RolloutError, rollout
 from posedyn_cli.learning.settings import PLAN_RANGES
+from posedyn_cli.outcome import decide_plan_outcome
 
 __all__ = ["PlanResult", "Perturbation", "parse_perturbation", "parse_start", "rollout", "run_plan"]
 
@@ -108,6 +111,13 @@ class PlanResult:
     done: bool
     median_step_time: float
     final_distance: float
+    outcome: str = "incomplete"
+    outcome_reason: str = ""
+
+    @property
+    def completed(self) -> bool:
+        """Whether the plan completed (:func:`posedyn_cli.outcome.decide_plan_outcome`)."""
+        return self.outcome == "completed"
 
 
 @writes_outputs("out_path")
@@ -220,6 +230,8 @@ def run_plan(
             "frame": "A",
         }
     end_pos = meta["end_position"]
+    final_distance = float(np.linalg.norm(ro.positions[-1] - np.asarray(end_pos)))
+    outcome = decide_plan_outcome(ro.done, len(ro.t), final_distance)
     plan_meta = {
         "command": "plan",
         "model": str(model_path),
@@ -227,6 +239,9 @@ def run_plan(
         "dt": dt,
         "perturbations": [p for p in perturb],
         "done": ro.done,
+        "outcome": outcome.kind,
+        "outcome_reason": outcome.reason,
+        "completed": outcome.completed,
         "max_time": max_time,
     }
     path = write_trajectory(out_path, df, kind="plan", meta=plan_meta, fields=fields)
@@ -236,5 +251,7 @@ def run_plan(
         duration=float(ro.t[-1]),
         done=ro.done,
         median_step_time=float(np.median(ro.step_time)),
-        final_distance=float(np.linalg.norm(ro.positions[-1] - np.asarray(end_pos))),
+        final_distance=final_distance,
+        outcome=outcome.kind,
+        outcome_reason=outcome.reason,
     )

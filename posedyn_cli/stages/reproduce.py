@@ -398,7 +398,9 @@ def write_repeats_summary(
         "repeats": len(dirs),
         "runs": [d.name for d in dirs],
         "completed": sum(bool(m.get("completed")) for m in metrics),
+        "incomplete": sum(m.get("outcome") == "incomplete" for m in metrics),
         "aborted": sum(bool(m.get("aborted")) for m in metrics),
+        "perturbation_missed": sum(bool(m.get("perturbation_missed")) for m in metrics),
     }
     for key in SUMMARY_KEYS:
         vals = np.array(
@@ -443,8 +445,8 @@ def format_summary(result: ReproduceResult) -> str:
             f"pos {f('position_rmse_m', 1e3, 'mm')}, "
             f"ori {f('orientation_rmse_rad', 180 / math.pi, 'deg')}, "
             f"force {f('force_rmse_n', 1, 'N')} RMSE; coverage {f('coverage', 100, '%')}; "
-            f"{'completed' if m.get('completed') else 'not completed'} "
-            f"({m.get('end_state', '?')}), {f('real_time_factor', 1, 'x')} real time"
+            f"{m.get('outcome', '?')} ({m.get('outcome_reason') or m.get('end_state', '?')}), "
+            f"{f('real_time_factor', 1, 'x')} real time"
         )
         extra = m.get("extra")
         for w in extra.get("warnings", []) if isinstance(extra, dict) else []:

@@ -108,8 +108,9 @@ class ReproduceConfig:
         a demo recorded with another tool than the cell's; see
         :func:`posedyn_cli.control.episode.planner_pose`).
     duration_factor, duration_margin : float
-        A run is aborted when not done within ``duration_factor`` × the demo duration
-        + the scenario's interaction time + ``duration_margin`` s.
+        A run ends as incomplete (its time limit) when not done within
+        ``duration_factor`` × the demo duration + the scenario's interaction time +
+        ``duration_margin`` s.
     variations : VariationConfig
         What ``--repeats`` varies.
     """
@@ -315,7 +316,9 @@ class ScenarioConfig:
 
     @property
     def in_contact(self) -> bool:
-        """Whether the run starts at the demo's first pose, in contact."""
+        """Whether the run starts at the demo's first pose (in contact if the demo was;
+        the subtask the run starts in is chosen from the measured force,
+        :func:`posedyn_cli.control.supervisor.initial_subtask`)."""
         return self.start_offset == 0 and not any(self.start_shift) and not any(self.start_rotation)
 
     def interactions_for(self, duration: float) -> list[InteractionSpec]:

@@ -26,7 +26,12 @@ from posedyn_cli.control.motion import (
     SpeedLimits,
 )
 from posedyn_cli.control.sensing import contact_wrench
-from posedyn_cli.control.supervisor import DESIRED_FORCE_SHARE, Supervisor
+from posedyn_cli.control.supervisor import (
+    DESIRED_FORCE_SHARE,
+    TERMINAL,
+    Supervisor,
+    initial_subtask,
+)
 from posedyn_cli.errors import ConfigError, DataError, SimulationError
 from posedyn_cli.geometry.arm import ArmModel
 from posedyn_cli.geometry.quaternion import quat_from_rotvec, quat_mul, rotation_matrix
@@ -40,6 +45,7 @@ from posedyn_cli.learning.models import load_model_file, planner_from_model_file
 from posedyn_cli.learning.playback import OfflinePlanner
 from posedyn_cli.learning.refixture import MovedMoldPlanner
 from posedyn_cli.metrics import DemoPath, MetricSettings, compute_run_metrics
+from posedyn_cli.outcome import decide_outcome
 from posedyn_cli.sim.arm_record import ArmRecorder
 from posedyn_cli.sim.config import CellConfig, OperatorConfig
 from posedyn_cli.sim.setup import cell_for_run, realism_from_pipeline
@@ -401,6 +407,11 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
         ) from None
 
     sp = settings.supervisor
+    # the run starts in execute only where the tool presses on the surface: a demo whose
+    # first pose is its approach above the surface starts in reach
+    start_force = float(contact_wrench(cell.read(), cell.tool)[2])
+    start_subtask = initial_subtask(start_force, sp)
+    facts.update(start_contact_force_n=start_force, initial_subtask=start_subtask.label)
     limits = SpeedLimits(
         settings.reproduce.max_linear_speed,
         settings.reproduce.max_angular_speed,
@@ -411,7 +422,7 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
         demo.positions[-1],
         max_duration,
         float(len(demo) - 1),
-        Subtask.EXECUTE if settings.scenario.in_contact else Subtask.REACH,
+        start_subtask,
         path=demo.positions,
     )
     normal = NormalAxis(settings.reproduce.normal_axis, settings.reproduce.planner_approach_speed)
@@ -455,6 +466,15 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     events = run_events(log, script.events(until=float(run_df["t"].iloc[-1])))
     metrics = compute_run_metrics(run_df, events, demo, metric_settings)
     metrics.update(operator_metrics(run_df, script, demo))
+    end_reason = log.events[-1].reason if log.events and log.final_subtask in TERMINAL else None
+    outcome = decide_outcome(
+        log.final_subtask.label,
+        end_reason,
+        metrics,
+        metric_settings,
+        [g.t_grab for g in script.grabs],
+    )
+    metrics.update(outcome.as_metrics())
     metrics.update(
         end_state=log.final_subtask.label,
         subtask_transitions=len(log.events),
