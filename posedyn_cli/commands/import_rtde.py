@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import ranged, ranged_list
+from posedyn_cli.commands.options import accept_option, ranged, ranged_list
 from posedyn_cli.workspace import (
     CONTACT_SETTLE,
     FORCE,
@@ -108,6 +108,7 @@ def _pipeline_limits(path: Path | None) -> tuple[float | None, float | None]:
     is_flag=True,
     help="Accept a recording without actual_TCP_force columns (poses only).",
 )
+@accept_option("the demo's metadata")
 def command(
     csv: Path,
     output: Path,
@@ -121,6 +122,7 @@ def command(
     max_force: float | None,
     pipeline: Path | None,
     allow_no_force: bool,
+    accept: str | None,
 ) -> None:
     """Convert a recording of a real UR e-series to a demo trajectory.
 
@@ -147,6 +149,7 @@ def command(
         contact_settle=contact_settle,
         max_force=max_force if max_force is not None else (pipe_max or 50.0),
         allow_no_force=allow_no_force,
+        accept=accept,
     )
     res = import_rtde(csv, output, options=opts)
     if res.summary is not None:

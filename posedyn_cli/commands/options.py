@@ -9,15 +9,17 @@ errors (exit 2) naming the option, like any value out of its range.
 from __future__ import annotations
 
 import math
-from collections.abc import Collection, Sequence
+from collections.abc import Callable, Collection, Sequence
 from pathlib import Path
-from typing import TypedDict
+from typing import Any, TypedDict, TypeVar
 
 import click
 
 from posedyn_cli.errors import ConfigError
 from posedyn_cli.ranges import Range
 from posedyn_cli.workspace import parse_components, parse_pose
+
+FC = TypeVar("FC", bound=Callable[..., Any])
 
 #: Largest seed the commands accept (numpy and MuJoCo take any 32-bit unsigned value).
 MAX_SEED = 2**32 - 1
@@ -223,3 +225,27 @@ def deferred(help: str, default: object) -> DeferredOption:
     default, as ``[default: …]`` like click's own.
     """
     return {"default": None, "show_default": False, "help": f"{help}  [default: {default}]"}
+
+
+#: The recording kinds ``--accept`` takes: those of
+#: :data:`posedyn_cli.learning.recording_kind.KINDS` but the stroke, which goes on anyway
+#: (listed here so that a command's ``--help`` imports no numpy; a test keeps them equal).
+ACCEPTABLE = ("press", "free", "payload")
+
+
+def accept_option(what: str) -> Callable[[FC], FC]:
+    """The ``--accept KIND`` option of a stage that goes on only with a stroke.
+
+    Parameters
+    ----------
+    what : str
+        Where the acceptance is recorded, for the help text.
+    """
+    return click.option(
+        "--accept",
+        type=click.Choice(ACCEPTABLE),
+        default=None,
+        metavar="KIND",
+        help="Go on with a recording of this kind (press, free, payload) instead of "
+        f"refusing it; {what} records it. Only a stroke along a surface goes on by default.",
+    )

@@ -37,6 +37,8 @@ __all__ = [
     "DMP_HEADER_RANGES",
     "MAP_COUNT_RANGE",
     "MAX_DEMO_SAMPLES",
+    "MIN_DEMO_DURATION",
+    "MIN_DEMO_SAMPLES",
     "MAX_DMP_WEIGHTS",
     "MAX_MAPS",
     "PINNING_MAPS",
@@ -86,6 +88,11 @@ MAX_DMP_WEIGHTS = 1000
 #: Most demo samples ``fit`` takes, and so the most a model file holds: a 500 Hz recording of
 #: 33 min; its model file takes ~176 MB (a 100,000-sample one 17.6 MB, docs/scale.md).
 MAX_DEMO_SAMPLES = 1_000_000
+#: Fewest demo samples ``fit`` takes (and the importers keep).
+MIN_DEMO_SAMPLES = 10
+#: Shortest recording the importers keep as a demo, s: a stroke of 30 mm (the shortest,
+#: posedyn_cli.learning.recording_kind.MIN_STROKE) at a fast hand's 0.6 m/s.
+MIN_DEMO_DURATION = 0.05
 #: The demo sample period a model may hold, s: 100 kHz to 1 Hz.
 MIN_DT, MAX_DT = 1e-5, 1.0
 DT_RANGE = Range(MIN_DT, MAX_DT, "s", "a demo sampled at 100 kHz to 1 Hz")

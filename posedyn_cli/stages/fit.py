@@ -25,6 +25,7 @@ from posedyn_cli.learning.pose_ds import fit_pose_ds
 from posedyn_cli.learning.settings import (
     DEMO_DURATION_RANGE,
     MAX_DEMO_SAMPLES,
+    MIN_DEMO_SAMPLES,
     DmpSettings,
     FitSettings,
     PoseDSSettings,
@@ -34,7 +35,7 @@ from posedyn_cli.stages.demo_checks import check_demo_motion
 __all__ = ["FitResult", "ds_settings", "dmp_settings", "run_fit"]
 
 #: Fewest demo samples ``fit`` accepts.
-MIN_SAMPLES = 10
+MIN_SAMPLES = MIN_DEMO_SAMPLES
 #: A demo (for the DS) must end at least this far from where it starts, m.
 MIN_START_END = 1e-3
 METHODS = ("ds", "dmp")

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -47,6 +48,8 @@ from posedyn_cli.geometry.quaternion import (
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import WRENCH_COLUMNS, pose_frame, write_trajectory
 from posedyn_cli.io.ur_recording import numeric_column, read_ur_table
+from posedyn_cli.learning.recording_kind import KINDS, RecordingKind, check_kind, classify
+from posedyn_cli.learning.settings import MIN_DEMO_DURATION, MIN_DEMO_SAMPLES
 from posedyn_cli.ranges import Range
 from posedyn_cli.workspace import (
     CONTACT_SETTLE,
@@ -108,6 +111,9 @@ class ImportOptions:
         The pipeline's force limit, N: a normal force beyond it is a warning.
     allow_no_force : bool
         Accept a recording without force columns (poses only, e.g. for ``normals``).
+    accept : str or None
+        A recording kind other than ``stroke`` to go on with
+        (:data:`~posedyn_cli.learning.recording_kind.KINDS`).
     """
 
     tool_offset: np.ndarray = field(default_factory=lambda: np.zeros(6))
@@ -119,6 +125,7 @@ class ImportOptions:
     contact_settle: float = 0.25
     max_force: float = 50.0
     allow_no_force: bool = False
+    accept: str | None = None
 
     def __post_init__(self) -> None:
         off = np.asarray(self.tool_offset, dtype=np.float64).reshape(-1)
@@ -137,6 +144,8 @@ class ImportOptions:
         for name, rng, value in checks:
             if value is not None:
                 _check(name, rng, value)
+        if self.accept is not None and self.accept not in KINDS:
+            raise ConfigError(f"--accept: {self.accept!r}, expected one of {', '.join(KINDS)}")
         if self.t_start is not None and self.t_end is not None and not self.t_end > self.t_start:
             raise ConfigError(f"--t-end ({self.t_end}) must be after --t-start ({self.t_start})")
 
@@ -168,6 +177,8 @@ class RecordingSummary:
     path_length: float
     force_range: tuple[float, float] | None
     contact_span: tuple[float, float] | None
+    kind: RecordingKind | None = None
+    accepted: bool = False
 
     def lines(self) -> list[str]:
         """The summary as the command prints it."""
@@ -193,6 +204,11 @@ class RecordingSummary:
             out.append(f"contact span {a:.2f} to {b:.2f} s of the recording ({b - a:.2f} s)")
         elif self.force_range is not None:
             out.append("contact span: none (the normal force never reaches the contact force)")
+        if self.kind is not None:
+            out.append(
+                self.kind.line()
+                + (f"; accepted with --accept {self.kind.kind}" if self.accepted else "")
+            )
         return out
 
 
@@ -249,13 +265,32 @@ def _check_timestamps(t: np.ndarray, csv: Path) -> None:
         )
 
 
-def _tip_pose_and_wrench(
-    pose: np.ndarray, w: np.ndarray | None, off: np.ndarray
+def tip_pose_and_wrench(
+    p_tcp: np.ndarray, q_tcp: np.ndarray, w: np.ndarray | None, off: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """Tip positions and quaternions in {B}; F_e in {E} about the tip (or None)."""
-    n = len(pose)
-    q_tcp = quat_from_rotvec(pose[:, 3:])
-    pos = pose[:, :3] + quat_rotate(q_tcp, np.broadcast_to(off[:3], (n, 3)))
+    """The tool tip and the contact wrench F_e from a recorded TCP and its wrench.
+
+    Parameters
+    ----------
+    p_tcp : ndarray, shape (N, 3)
+        The recorded TCP in {B}, m.
+    q_tcp : ndarray, shape (N, 4)
+        Its orientation in {B}, unit ``(w, x, y, z)``.
+    w : ndarray, shape (N, 6), or None
+        The external wrench on the tool (N, N·m), in {B}'s axes, about the TCP (UR's
+        ``actual_TCP_force``).
+    off : ndarray, shape (6,)
+        The tip in the TCP frame (m, rad axis-angle).
+
+    Returns
+    -------
+    positions, quaternions : ndarray
+        The tip in {B} (m, unit quaternions, hemisphere-continuous).
+    wrench : ndarray, shape (N, 6), or None
+        F_e in {E} about the tip: the tool's action on the surface (``fz > 0`` pressing).
+    """
+    n = len(p_tcp)
+    pos = p_tcp + quat_rotate(q_tcp, np.broadcast_to(off[:3], (n, 3)))
     q = make_continuous(quat_mul(q_tcp, quat_from_rotvec(off[3:])))
     if w is None:
         return pos, q, None
@@ -263,7 +298,7 @@ def _tip_pose_and_wrench(
     # TCP (a push along -z_B reads fz < 0). The demo stores the contact wrench F_e of
     # eq. 7: the tool's action on the environment (its negative), about the tip, in {E}
     # axes, so that a press along the tool axis gives fz > 0 as in a simulated demo 2.
-    lever = pos - pose[:, :3]  # TCP → tip, {B}
+    lever = pos - p_tcp  # TCP → tip, {B}
     tau = w[:, 3:] - np.cross(lever, w[:, :3])  # torque about the tip, {B}
     q_inv = quat_conj(q)
     return pos, q, np.hstack([-quat_rotate(q_inv, w[:, :3]), -quat_rotate(q_inv, tau)])
@@ -380,7 +415,94 @@ def import_rtde(
         )
     if w is not None:
         _check_wrench(w, csv)
-    pos, q, fe = _tip_pose_and_wrench(pose, w, off)
+    pos, q, fe = tip_pose_and_wrench(pose[:, :3], quat_from_rotvec(pose[:, 3:]), w, off)
+    meta = {
+        "source": "robot",
+        "robot": f"UR e-series ({table.layout})",
+        "stage": "import-rtde",
+        "input": str(csv),
+        "tool_offset": off.tolist(),
+        "wrench": (
+            "contact wrench F_e in {E} about the tip: minus actual_TCP_force (UR's "
+            "external wrench in {B}), moved to the tip and rotated into tool axes"
+            if fe is not None
+            else "none in the recording"
+        ),
+        "force_sensor": (
+            "UR built-in flange sensor (one sensor: hand and contact together)"
+            if fe is not None
+            else None
+        ),
+    }
+    samples = TipSamples(t, pos, q, fe, table.layout, len(df.columns))
+    return write_demo(samples, csv, output, opt, meta, notes=(SENSOR_NOTE,))
+
+
+@dataclass(frozen=True)
+class TipSamples:
+    """A recording converted to the tool tip, before cropping and resampling.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        The recording's timestamps, s (strictly increasing, any origin).
+    positions, quaternions : ndarray
+        The tip in {B}: m, unit ``(w, x, y, z)`` (hemisphere-continuous).
+    wrench : ndarray, shape (N, 6), or None
+        The contact wrench F_e in {E} about the tip, N and N·m (``fz > 0`` pressing).
+    layout : str
+        The file's layout, for the summary.
+    columns : int
+        The file's column count, for the summary.
+    """
+
+    t: np.ndarray
+    positions: np.ndarray
+    quaternions: np.ndarray
+    wrench: np.ndarray | None
+    layout: str
+    columns: int
+
+
+def write_demo(
+    samples: TipSamples,
+    source: Path,
+    output: str | Path,
+    opt: ImportOptions,
+    meta: dict[str, Any],
+    notes: tuple[str, ...] = (),
+) -> ImportResult:
+    """Crop, classify, check and resample a converted recording; write the demo Parquet.
+
+    The part every importer shares (``import-rtde``, ``import-table``): the
+    ``t_start``/``t_end`` crop, the contact span and ``contact_only``, the recording's
+    kind (:mod:`posedyn_cli.learning.recording_kind`: only a stroke goes on unless
+    ``opt.accept`` names its kind), the shortest demo (:data:`MIN_DEMO_SAMPLES` samples
+    over :data:`MIN_DEMO_DURATION` s), the summary and warnings, the resampling.
+
+    Parameters
+    ----------
+    samples : TipSamples
+        The recording at the tip.
+    source : Path
+        The recording's file (named by the errors).
+    output : path-like
+        The demo to write (its ownership is checked by the caller).
+    opt : ImportOptions
+    meta : dict
+        The importer's metadata (source, robot, stage, input, wrench, …); the crop, the
+        resampling and the recording's kind are added.
+    notes : tuple of str
+        Lines printed with the summary when the recording has a wrench.
+
+    Raises
+    ------
+    DataError
+        Too little kept, no contact with ``contact_only``, a motionless tip, a recording
+        shorter than the shortest demo, or one that is not a stroke (and not accepted).
+    """
+    csv = source
+    t, pos, q, fe = samples.t, samples.positions, samples.quaternions, samples.wrench
     trel = t - t[0]
     dt_all = np.diff(trel)
     period_in = float(np.median(dt_all))
@@ -421,6 +543,13 @@ def import_rtde(
     sel = np.nonzero(keep)[0]
     tk, pk, qk = trel[sel], pos[sel], q[sel]
     fk = None if fe is None else fe[sel]
+    if len(tk) < MIN_DEMO_SAMPLES or not tk[-1] - tk[0] >= MIN_DEMO_DURATION:
+        raise DataError(
+            f"{len(tk)} samples over {tk[-1] - tk[0]:.3g} s kept, too short for a demo: "
+            f"expected at least {MIN_DEMO_SAMPLES} samples over {MIN_DEMO_DURATION:g} s "
+            "(fit needs as many)",
+            csv,
+        )
 
     # ---- figures and warnings
     dt = np.diff(tk)
@@ -434,7 +563,7 @@ def import_rtde(
             csv,
         )
     warnings: list[str] = []
-    notes: list[str] = []
+    printed: list[str] = []
     irregular = bool(
         dt.max() > (1 + IRREGULAR_FACTOR) * period or dt.min() < (1 - IRREGULAR_FACTOR) * period
     )
@@ -453,9 +582,10 @@ def import_rtde(
         )
     tail = _still_tail(tk, pk)
     if tail > STILL_TAIL:
+        # with --contact-only the still tail is in contact: only --t-end crops it
+        crop = "--t-end" if opt.contact_only else "--t-end or --contact-only"
         warnings.append(
-            f"the tip is still for the last {tail:.1f} s of what is kept "
-            "(crop it with --t-end or --contact-only)"
+            f"the tip is still for the last {tail:.1f} s of what is kept (crop it with {crop})"
         )
     force_range = None
     if fk is None:
@@ -463,14 +593,16 @@ def import_rtde(
             "no force columns: the demo has poses only (fit and reproduce need the force)"
         )
     else:
-        notes.append(SENSOR_NOTE)
+        printed += notes
         force_range = (float(fk[:, 2].min()), float(fk[:, 2].max()))
-        fmax = float(np.linalg.norm(fk[:, :3], axis=1).max())
-        if fmax > opt.max_force:
-            i = int(np.argmax(np.linalg.norm(fk[:, :3], axis=1)))
-            over = float(np.mean(np.linalg.norm(fk[:, :3], axis=1) > opt.max_force)) * 100
+        # the normal force fz, as the summary reports it (the limit bounds the desired
+        # normal force reproduce follows)
+        if force_range[1] > opt.max_force:
+            i = int(np.argmax(fk[:, 2]))
+            over = float(np.mean(fk[:, 2] > opt.max_force)) * 100
             warnings.append(
-                f"force up to {fmax:.0f} N (t = {tk[i]:.2f} s; {over:.1f} % of the "
+                f"normal force fz up to {force_range[1]:.1f} N (t = {tk[i]:.2f} s; "
+                f"{over:.1f} % of the "
                 f"samples) beyond the pipeline's {opt.max_force:g} N limit: "
                 "reproduce clips the desired force to it (an impact at touch-down? "
                 "--contact-only trims it)"
@@ -480,11 +612,16 @@ def import_rtde(
                 f"the normal force never reaches {opt.contact_force:g} N: no "
                 "contact in the recording (the wrong sign or frame?)"
             )
+    kind = None if fk is None else classify(pk, qk, fk[:, :3], opt.contact_force)
+    try:
+        accepted = check_kind(kind, opt.accept)
+    except ValueError as exc:
+        raise DataError(str(exc), csv) from None
     if do_resample:
         tk, pk, qk, fk = resample(tk, pk, qk, fk, out_period)
     summary = RecordingSummary(
-        layout=table.layout,
-        columns=len(df.columns),
+        layout=samples.layout,
+        columns=samples.columns,
         rows_in=len(trel),
         duration_in=float(trel[-1]),
         period=period_in,
@@ -498,6 +635,8 @@ def import_rtde(
         path_length=travel,
         force_range=force_range,
         contact_span=contact_span,
+        kind=kind,
+        accepted=accepted,
     )
 
     t0 = float(tk[0])
@@ -506,26 +645,12 @@ def import_rtde(
         for k, c in enumerate(WRENCH_COLUMNS):
             out[c] = fk[:, k]
     meta = {
-        "source": "robot",
-        "robot": f"UR e-series ({table.layout})",
-        "stage": "import-rtde",
-        "input": str(csv),
-        "tool_offset": off.tolist(),
+        **meta,
         "start_timestamp": float(t[0] + t0),
         "recording_time_offset": t0,
         "contact_only": opt.contact_only,
         "resampled_period": out_period if do_resample else None,
-        "wrench": (
-            "contact wrench F_e in {E} about the tip: minus actual_TCP_force (UR's "
-            "external wrench in {B}), moved to the tip and rotated into tool axes"
-            if fk is not None
-            else "none in the recording"
-        ),
-        "force_sensor": (
-            "UR built-in flange sensor (one sensor: hand and contact together)"
-            if fk is not None
-            else None
-        ),
+        "recording_kind": None if kind is None else kind.meta(accepted),
     }
     values = out.to_numpy(np.float64)
     if not np.all(np.isfinite(values)):
@@ -541,5 +666,5 @@ def import_rtde(
         wrench_frame="E" if fk is not None else None,
     )
     return ImportResult(
-        path, len(out), float(tk[-1] - tk[0]), summary, tuple(warnings), tuple(notes)
+        path, len(out), float(tk[-1] - tk[0]), summary, tuple(warnings), tuple(printed)
     )
