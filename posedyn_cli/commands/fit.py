@@ -6,7 +6,7 @@ import math
 
 import click
 
-from posedyn_cli.commands.options import deferred, ranged
+from posedyn_cli.commands.options import accept_option, deferred, ranged
 from posedyn_cli.learning.settings import (
     DEFAULT_MAX_ANGULAR_SPEED,
     DEFAULT_MAX_LINEAR_SPEED,
@@ -159,6 +159,7 @@ def _command_line(ctx: click.Context) -> str:
     help="Fit the motion alone, with no demonstrated force (for plan; reproduce "
     "refuses such a model). Without it a demo with no fx..tz is refused.",
 )
+@accept_option("the model's metadata")
 def command(
     demo: str,
     output: str,
@@ -174,6 +175,7 @@ def command(
     force_lam: float | None,
     resume_gate: float | None,
     no_force: bool,
+    accept: str | None,
 ) -> None:
     """Fit a model to the demonstration DEMO (trajectory Parquet) and write MODEL."""
     from posedyn_cli.stages.fit import run_fit
@@ -194,9 +196,12 @@ def command(
         force_lam=force_lam,
         resume_gate=resume_gate,
         no_force=no_force,
+        accept=accept,
         command=_command_line(click.get_current_context()),
         announce=lambda message: click.echo(f"posedyn: {message}", err=True),
     )
+    if res.recording is not None:
+        click.echo(res.recording)
     what = "matching" if res.method == "ds" else "reproduction"
     extra = []
     if res.force_time:

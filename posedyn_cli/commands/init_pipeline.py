@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import MOLD_POSE
+from posedyn_cli.commands.options import MOLD_POSE, accept_option
 
 
 @click.command("init-pipeline")
@@ -40,8 +40,14 @@ from posedyn_cli.commands.options import MOLD_POSE
     default=None,
     help="Pipeline to start from [default: the shipped pipelines/layup.toml].",
 )
+@accept_option("the pipeline's header comment")
 def command(
-    demo: Path, stl: Path, output: Path, mold_pose: str | None, template: Path | None
+    demo: Path,
+    stl: Path,
+    output: Path,
+    mold_pose: str | None,
+    template: Path | None,
+    accept: str | None,
 ) -> None:
     """Write a pipeline for DEMO (an import-rtde demo) on the mold STL.
 
@@ -51,7 +57,7 @@ def command(
     """
     from posedyn_cli.stages.init_pipeline import init_pipeline
 
-    res = init_pipeline(stl, demo, output, mold_pose=mold_pose, template=template)
+    res = init_pipeline(stl, demo, output, mold_pose=mold_pose, template=template, accept=accept)
     for line in res.lines:
         click.echo(line)
     for w in res.warnings:

@@ -7,6 +7,7 @@ force the model stores smoothed for the desired-force lookup of eq. 13.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -22,6 +23,7 @@ from posedyn_cli.io.trajectory import WRENCH_COLUMNS, Trajectory, read_trajector
 from posedyn_cli.learning.diffeo_jit import warm_up
 from posedyn_cli.learning.force_profile import demo_force_profile
 from posedyn_cli.learning.pose_ds import fit_pose_ds
+from posedyn_cli.learning.recording_kind import check_kind, classify_demo
 from posedyn_cli.learning.settings import (
     DEMO_DURATION_RANGE,
     MAX_DEMO_SAMPLES,
@@ -69,6 +71,8 @@ class FitResult:
         Compiling (or loading from numba's cache) the DS kernels before the fit, s.
     details : dict
         Method-specific statistics.
+    recording : str or None
+        The demo's kind in one line (None: no contact force to tell it from).
     """
 
     path: Path
@@ -82,6 +86,7 @@ class FitResult:
     n_samples: int
     jit_time: float
     details: dict[str, Any]
+    recording: str | None = None
 
 
 def check_demo(demo: Trajectory, path: Path, method: str) -> None:
@@ -161,6 +166,7 @@ def run_fit(
     resume_gate: float | None = None,
     announce: Callable[[str], None] | None = None,
     no_force: bool = False,
+    accept: str | None = None,
 ) -> FitResult:
     """Fit a model to a demo and write the model file atomically.
 
@@ -196,12 +202,16 @@ def run_fit(
         Fit the motion alone, with no demonstrated force (``plan`` uses such a model;
         ``reproduce``, a contact task, refuses it). Without it a demo with no wrench
         columns is refused.
+    accept : str, optional
+        A recording kind other than ``stroke`` to fit anyway
+        (:mod:`posedyn_cli.learning.recording_kind`); the model's metadata records it.
 
     Raises
     ------
     DataError
         Unreadable demo, under 10 samples, non-finite values, a demo that does not move,
-        a demo without wrench columns (unless ``no_force``).
+        a demo without wrench columns (unless ``no_force``), a demo that is not a stroke
+        along a surface (unless ``accept`` names its kind).
     ConfigError
         Bad settings.
     """
@@ -224,17 +234,27 @@ def run_fit(
             demo.meta,
             {k: v for k, v in demo.fields.items() if k not in WRENCH_COLUMNS},
         )
+    kind = None if no_force else classify_demo(demo)
+    try:
+        accepted = check_kind(kind, accept)
+    except ValueError as exc:
+        raise DataError(str(exc), demo_path) from None
     check_output_file(out_path, (demo_path,))
     meta = {
         "command": command or "fit",
         "demo": str(demo_path),
         "posedyn": __version__,
         "demo_meta": demo.meta,
+        "recording_kind": None if kind is None else kind.meta(accepted),
     }
+    recording = None
+    if kind is not None:
+        recording = kind.line() + (f"; accepted with --accept {kind.kind}" if accepted else "")
     if method == "dmp":
-        return _fit_dmp(
+        res = _fit_dmp(
             demo, demo_path, Path(out_path), dmp_settings(dmp_variant, dmp_weights), force_lam, meta
         )
+        return dataclasses.replace(res, recording=recording)
     settings = ds_settings(
         n_maps, match_beta, rho_fraction, tolerance, beta, p_ratio, force_lam, resume_gate
     )
@@ -258,6 +278,7 @@ def run_fit(
         n_samples=len(demo),
         jit_time=jit_time,
         details=dict(s),
+        recording=recording,
     )
 
 

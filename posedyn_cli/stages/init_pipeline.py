@@ -35,11 +35,14 @@ from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.io.atomic import atomic_path
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import read_trajectory
+from posedyn_cli.learning.recording_kind import check_kind, classify_demo
 from posedyn_cli.stages.pipeline_tables import check_pipeline
 from posedyn_cli.stages.register import read_mold_pose, run_register
 
 #: The UR5e's built-in force/torque sensor range, N.
 UR_SENSOR_RANGE = 50.0
+#: Normal force that counts as contact, N (the template's [supervisor] contact_force).
+CONTACT_FORCE = 3.0
 #: Control period of a UR e-series (500 Hz), s.
 UR_CONTROL_PERIOD = 0.002
 #: Tip pad stiffness of the generated cell, N/m (a near-rigid tool: the tip sinks F/k into
@@ -166,8 +169,13 @@ def init_pipeline(
     output: str | Path,
     mold_pose: str | None = None,
     template: str | Path | None = None,
+    accept: str | None = None,
 ) -> InitResult:
     """Write a pipeline for the cell of ``demo`` (an imported recording) and ``stl``.
+
+    The recording must be a stroke along a surface
+    (:mod:`posedyn_cli.learning.recording_kind`) unless ``accept`` names its kind; the
+    pipeline's header comment then says it was accepted.
 
     Raises
     ------
@@ -175,7 +183,8 @@ def init_pipeline(
         If the template is missing or not a loadable pipeline (:func:`read_template`), the
         mold pose is bad, or the written pipeline would not load (nothing is written then).
     DataError
-        If the demo has no force or the registration fails.
+        If the demo has no force, is not a stroke (and not accepted), or the registration
+        fails.
     """
     stl, demo, output = Path(stl), Path(demo), Path(output)
     tpl = Path(template) if template is not None else default_template()
@@ -188,6 +197,14 @@ def init_pipeline(
             "(import the recording with actual_TCP_force)",
             demo,
         )
+    kind = classify_demo(tr, contact_force=CONTACT_FORCE)
+    try:
+        accepted = check_kind(kind, accept)
+    except ValueError as exc:
+        raise DataError(str(exc), demo) from None
+    recording = "" if kind is None else kind.line()
+    if accepted and kind is not None:
+        recording += f"; accepted with --accept {kind.kind}"
     warnings: list[str] = []
     if mold_pose is None:
         reg = run_register(demo, stl)
@@ -200,7 +217,7 @@ def init_pipeline(
             raise ConfigError(f"--mold-pose: {exc}") from None
     angle = float(np.linalg.norm(rot))
     fz = tr.wrench[:, 2]
-    contact = fz[fz >= 3.0]
+    contact = fz[fz >= CONTACT_FORCE]
     f99 = float(np.percentile(contact, 99)) if len(contact) else 0.0
     max_desired = min(0.8 * UR_SENSOR_RANGE, math.ceil(f99)) if f99 > 0 else 0.8 * UR_SENSOR_RANGE
     p, t = tr.positions, tr.t
@@ -216,6 +233,8 @@ def init_pipeline(
         f"# posedyn pipeline for your own cell: written by posedyn init-pipeline from {demo.name}"
         f" and {stl.name}.\n"
     )
+    if recording:
+        header += f"# {recording}\n"
     first = text.splitlines(keepends=True)[0]
     # the template's title comment is replaced; a template that starts with a key keeps it
     text = header + text[len(first) :] if first.lstrip().startswith("#") else header + text
@@ -240,7 +259,7 @@ def init_pipeline(
             f"{UR_SENSOR_RANGE:g} N sensor range: the desired force is clipped to "
             f"{max_desired:g} N"
         )
-    lines = (
+    lines = ((recording,) if recording else ()) + (
         f"[mold] stl = {stl_text}, position = {_toml_list(pos, 5)} m, rotation = "
         f"{_toml_list(rot, 5)} rad ({math.degrees(angle):.3f} deg)",
         f"[supervisor] max_contact_force = {UR_SENSOR_RANGE:g} N, max_desired_force = "
