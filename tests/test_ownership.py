@@ -270,3 +270,9 @@ def test_a_sweep_that_cannot_reach_its_scheduler_leaves_nothing(inputs, tmp_path
     assert res.exit_code == 2, res.output
     assert "cannot connect" in res.stderr and "Traceback" not in res.output
     assert _tree(tmp_path) == before
+
+
+def test_a_symlink_or_directory_named_like_the_lock_is_refused(inputs, tmp_path) -> None:  # noqa: F811
+    (tmp_path / ".run.posedyn-lock").symlink_to(tmp_path / "elsewhere")
+    _refused(COMMANDS["reproduce-offline"](inputs, tmp_path / "run"), 1, "cannot take", tmp_path)
+    assert not (tmp_path / "elsewhere").exists()

@@ -361,7 +361,14 @@ def output_lock(output: str | Path, option: str = "-o") -> Iterator[None]:
     output = Path(output)
     path = _lock_path(output)
     while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o644)
+        except OSError as exc:  # a symlink or a directory of that name, no permission
+            raise DataError(
+                f"{option} {output}: cannot take its lock {path} "
+                f"({exc.strerror or type(exc).__name__}); not touched: remove it or give "
+                "another output"
+            ) from None
         try:
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
