@@ -8,7 +8,7 @@ has to follow a few centimetres of height and about 10° of tilt. Only the worki
 is meshed (an open sheet, upward normals): it is what the tool touches and what the normals
 stage and the simulated cell sample.
 
-Run ``python datasets/make_mold.py [-o datasets/mold.stl] [--nx 121 --ny 81]``; the
+Run ``.venv/bin/python datasets/make_mold.py [-o datasets/mold.stl] [--nx 121 --ny 81]``; the
 defaults give 19,200 triangles.
 """
 
@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 import trimesh
+
+from posedyn_cli.geometry.height_field import grid_faces
 
 #: Footprint half-sizes in {M}, m.
 HALF_X = 0.20
@@ -38,14 +40,7 @@ def build_mold(nx: int = 81, ny: int = 121) -> trimesh.Trimesh:
     ys = np.linspace(-HALF_Y, HALF_Y, ny)
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     verts = np.column_stack([gx.ravel(), gy.ravel(), mold_height(gx, gy).ravel()])
-    idx = np.arange(nx * ny).reshape(nx, ny)
-    a = idx[:-1, :-1].ravel()
-    b = idx[1:, :-1].ravel()
-    c = idx[1:, 1:].ravel()
-    d = idx[:-1, 1:].ravel()
-    # counter-clockwise seen from above: normals point up (+z)
-    faces = np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
-    return trimesh.Trimesh(vertices=verts, faces=faces, process=False)
+    return trimesh.Trimesh(vertices=verts, faces=grid_faces(nx, ny), process=False)
 
 
 def main() -> None:

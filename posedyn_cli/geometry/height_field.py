@@ -79,16 +79,20 @@ class HeightField:
         The same layout as ``datasets/mold.stl`` (``datasets/make_mold.py``): a single
         height surface over a rectangle, which the simulator's height field can sample.
         """
-        nx, ny = self.heights.shape
         verts = np.column_stack([self.nodes(), self.heights.ravel()])
-        idx = np.arange(nx * ny).reshape(nx, ny)
-        a = idx[:-1, :-1].ravel()
-        b = idx[1:, :-1].ravel()
-        c = idx[1:, 1:].ravel()
-        d = idx[:-1, 1:].ravel()
-        # counter-clockwise seen from above: normals point up (+z)
-        faces = np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
-        return trimesh.Trimesh(vertices=verts, faces=faces, process=False)
+        return trimesh.Trimesh(vertices=verts, faces=grid_faces(*self.heights.shape), process=False)
+
+
+def grid_faces(nx: int, ny: int) -> NDArray[np.intp]:
+    """The triangles of an ``nx × ny`` vertex grid numbered x-major (vertex ``i * ny + j``
+    at x index i, y index j): two per cell, counter-clockwise seen from above, so the
+    normals of a height surface point up (+z)."""
+    idx = np.arange(nx * ny).reshape(nx, ny)
+    a = idx[:-1, :-1].ravel()
+    b = idx[1:, :-1].ravel()
+    c = idx[1:, 1:].ravel()
+    d = idx[:-1, 1:].ravel()
+    return np.concatenate([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
 
 
 def grid_over(
