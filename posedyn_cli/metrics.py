@@ -200,7 +200,10 @@ class MetricSettings:
         ``compare``'s means (nothing was measured in it).
     coverage_tolerance : float
         A contact sample farther than this (m) from the demo path does not count as
-        traversing it.
+        traversing it. Unless ``completion_axes`` is ``"all"``, the distance leaves out its
+        component along the sample's tool axis z_E, as the done rule does in contact: a
+        tool pressed deeper than the demo was recorded (a compliant tool, a mold not where
+        the demo touched it) still traverses the path; the position RMSE keeps that depth.
     max_arc_step : float
         Arc-parameter jumps (m) between consecutive samples larger than this are not counted
         as traversed (the projection jumped between nearby parts of the path).
@@ -290,6 +293,15 @@ def covered_length(arc: ArrayLike, valid: ArrayLike, max_step: float) -> float:
     lo, hi = lo[order], hi[order]
     prev = np.concatenate([[-np.inf], np.maximum.accumulate(hi)[:-1]])
     return float(np.sum(np.maximum(0.0, hi - np.maximum(lo, prev))))
+
+
+def _tangent_distance(gap: NDArray[np.float64], quat: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Norms of the gaps (shape (M, 3)) without their components along each tool axis z_E
+    (from the unit quaternions ``quat``, shape (M, 4))."""
+    w, x, y, z = quat.T
+    axis = np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=1)
+    along = np.einsum("ij,ij->i", gap, axis)
+    return np.asarray(np.linalg.norm(gap - along[:, None] * axis, axis=1), dtype=np.float64)
 
 
 def _segment_starts(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
@@ -386,7 +398,13 @@ def compute_run_metrics(
                 ratios.append(float(np.max(fn[w])) / fdmax)
         impact_ratio = max(ratios) if ratios else math.nan
 
-    on_path = execute & (fn >= st.contact_force) & (pos_err <= st.coverage_tolerance)
+    # on the path as the done rule reads the end: in contact, the offset along the tool
+    # axis is where the force and the tool's compliance put the tip, not a departure from
+    # the path (completion_axes "all" counts it)
+    off_path = pos_err
+    if st.completion_axes != "all":
+        off_path = _tangent_distance(pos - path.project(pos).point, quat)
+    on_path = execute & (fn >= st.contact_force) & (off_path <= st.coverage_tolerance)
     coverage = (
         covered_length(arc, on_path, st.max_arc_step) / path.length if path.length > 0 else math.nan
     )

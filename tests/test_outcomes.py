@@ -148,6 +148,26 @@ def test_a_stroke_with_its_approach_and_retreat_says_how_much_was_in_contact() -
     assert out.kind == INCOMPLETE and f"{100 * m['coverage']:.1f} %" in out.reason
 
 
+def test_a_stroke_pressed_deeper_than_recorded_still_traverses_the_path() -> None:
+    # 10 mm along +z_E (into the surface) below the recorded path: the depth is the tool's
+    # compliance or the mold's height, not a departure from the path
+    deep = _stroke_run()
+    deep["z"] += 0.010
+    deep["fn"] = 12.0
+    m = compute_run_metrics(deep, events_frame([]), STROKE_DEMO)
+    full = compute_run_metrics(
+        deep, events_frame([]), STROKE_DEMO, MetricSettings(completion_axes="all")
+    )
+    assert m["coverage"] > 0.95 and full["coverage"] == 0.0
+    assert (
+        m["position_rmse_m"] == pytest.approx(full["position_rmse_m"])
+        and m["position_rmse_m"] > 0.009
+    )
+    sideways = _stroke_run()
+    sideways["y"] += 0.010
+    assert compute_run_metrics(sideways, events_frame([]), STROKE_DEMO)["coverage"] == 0.0
+
+
 def test_a_stroke_done_is_completed() -> None:
     out, m = _outcome(_stroke_run(), STROKE_DEMO)
     assert out.kind == COMPLETED and out.completed and not out.aborted

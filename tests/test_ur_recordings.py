@@ -310,4 +310,4 @@ def test_import_register_fit_reproduce_on_a_real_style_recording(tmp_path, table
         else:
             assert "no progress" not in (m2["abort_reason"] or "")
             # done at the end point (within 3 mm along the table: the last few samples)
-            assert m2["completed"] and reached >= 0.97 * last
+            assert m2["completed"] and reached >= 0.97 * last, m2["outcome_reason"]
