@@ -34,6 +34,7 @@ COMMANDS = {
     "figures": "Draw the paper's figures from runs and plans (PNG, SVG).",
     "fit": "Fit a pose DS (or the DMP baseline) to a demonstration.",
     "import_rtde": "Convert a UR recording (record.py or ur_rtde) to a demo trajectory.",
+    "import_table": "Convert any arm's recording (CSV/Parquet table + column map) to a demo.",
     "init_pipeline": "Write a pipeline TOML for your own cell from a recording and mold STL.",
     "mold": "Build a mold STL from a recording's contact trace (no CAD needed).",
     "normals": "Build the reference trajectory: demo positions, mold normals.",

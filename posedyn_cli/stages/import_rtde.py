@@ -253,13 +253,14 @@ def _check_wrench(w: np.ndarray, csv: Path) -> None:
             )
 
 
-def _check_timestamps(t: np.ndarray, csv: Path) -> None:
+def check_timestamps(t: np.ndarray, csv: Path, column: str = "timestamp") -> None:
+    """DataError naming ``column`` and the row where the time stamps stop increasing."""
     d = np.diff(t)
     if np.any(d <= 0):
         i = int(np.argmax(d <= 0)) + 1
         what = "repeats the previous one" if d[i - 1] == 0 else "goes backwards"
         raise DataError(
-            f"column 'timestamp' is not strictly increasing at row {i}: "
+            f"column {column!r} is not strictly increasing at row {i}: "
             f"{t[i]:.17g} {what} ({t[i - 1]:.17g})",
             csv,
         )
@@ -395,7 +396,7 @@ def import_rtde(
         if has_force
         else None
     )
-    _check_timestamps(t, csv)
+    check_timestamps(t, csv)
     with np.errstate(over="ignore"):
         angle = np.linalg.norm(pose[:, 3:], axis=1)
         reach = np.linalg.norm(pose[:, :3], axis=1)
