@@ -398,12 +398,14 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
                 f"the run starts at the demo's first pose, which the arm cannot take ({exc})",
                 request.demo,
             ) from None
-        raise ConfigError(
-            f"[scenarios.{request.scenario}]: cannot start there, "
-            f"start_offset {sc.start_offset} m, start_shift "
-            f"{list(sc.start_shift)} m, start_rotation {list(sc.start_rotation)} "
-            f"rad from the first pose of {request.demo} ({exc})",
-            request.pipeline,
+        # the same refusal as the first pose's (bad data, exit 1): the scenario's start is
+        # relative to this demo's first pose, so another demo may start there
+        raise DataError(
+            f"the run starts start_offset {sc.start_offset} m back, start_shift "
+            f"{list(sc.start_shift)} m and start_rotation {list(sc.start_rotation)} rad "
+            f"from the demo's first pose ([scenarios.{request.scenario}] of "
+            f"{request.pipeline}), which the arm cannot take ({exc})",
+            request.demo,
         ) from None
 
     sp = settings.supervisor
