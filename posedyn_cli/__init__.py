@@ -14,8 +14,11 @@ Read/write trajectories (:func:`read_trajectory`, :func:`write_trajectory`,
 :class:`Trajectory`), fit a pose DS (:func:`fit_pose_ds`, :class:`PoseDSSettings`) or the DMP
 baseline (:func:`fit_dmp`), load a model file (:func:`load_model`, :func:`load_planner`), step
 a planner (``planner.step(position, quaternion, dt)`` → :class:`PlannerStep`) and roll it out
-(:func:`rollout`, :class:`Perturbation`). The command line (``posedyn``) is built on the same
-functions.
+(:func:`rollout`, :class:`Perturbation`). A demo of many strokes (back and forth, a loop):
+:func:`assess_demo` says why one DS cannot follow it, :func:`split_strokes` cuts it,
+:func:`fit_strokes` fits one DS per stroke (:class:`StrokeModel`, whose ``.planner()`` is a
+:class:`StrokePlanner` on the same step interface). The command line (``posedyn``) is
+built on the same functions.
 """
 
 from __future__ import annotations
@@ -42,6 +45,11 @@ _EXPORTS = {
     "Perturbation": "posedyn_cli.learning.rollout",
     "Rollout": "posedyn_cli.learning.rollout",
     "rollout": "posedyn_cli.learning.rollout",
+    "split_strokes": "posedyn_cli.learning.strokes",
+    "assess_demo": "posedyn_cli.learning.strokes",
+    "StrokeModel": "posedyn_cli.learning.stroke_ds",
+    "StrokePlanner": "posedyn_cli.learning.stroke_ds",
+    "fit_strokes": "posedyn_cli.learning.stroke_ds",
 }
 
 __all__ = [
@@ -53,15 +61,20 @@ __all__ = [
     "PoseDSModel",
     "PoseDSSettings",
     "Rollout",
+    "StrokeModel",
+    "StrokePlanner",
     "Trajectory",
     "__version__",
+    "assess_demo",
     "fit_dmp",
     "fit_pose_ds",
+    "fit_strokes",
     "load_model",
     "load_planner",
     "pose_frame",
     "read_trajectory",
     "rollout",
+    "split_strokes",
     "write_trajectory",
 ]
 
@@ -73,6 +86,8 @@ if TYPE_CHECKING:
     from posedyn_cli.learning.pose_ds import PoseDSModel, fit_pose_ds
     from posedyn_cli.learning.rollout import Perturbation, Rollout, rollout
     from posedyn_cli.learning.settings import DmpSettings, FitSettings, PoseDSSettings
+    from posedyn_cli.learning.stroke_ds import StrokeModel, StrokePlanner, fit_strokes
+    from posedyn_cli.learning.strokes import assess_demo, split_strokes
 
 
 def __getattr__(name: str) -> Any:

@@ -36,7 +36,16 @@ def _counts(rng: Range) -> click.IntRange:
 
 
 #: Options that only one method uses (parameter names).
-_DS_ONLY = ("n_maps", "match_beta", "rho_fraction", "tolerance", "beta", "p_ratio", "resume_gate")
+_DS_ONLY = (
+    "n_maps",
+    "match_beta",
+    "rho_fraction",
+    "tolerance",
+    "beta",
+    "p_ratio",
+    "resume_gate",
+    "strokes",
+)
 _DMP_ONLY = ("dmp_variant", "dmp_weights")
 
 
@@ -159,6 +168,13 @@ def _command_line(ctx: click.Context) -> str:
     help="Fit the motion alone, with no demonstrated force (for plan; reproduce "
     "refuses such a model). Without it a demo with no fx..tz is refused.",
 )
+@click.option(
+    "--strokes",
+    default=None,
+    metavar="auto|T1,T2,...",
+    help="DS: one DS per stroke (split at the reversals along the surface and where the "
+    "path comes back over itself, or at the times T1,T2,... s), in one model-strokes file.",
+)
 @accept_option("the model's metadata")
 def command(
     demo: str,
@@ -176,6 +192,7 @@ def command(
     resume_gate: float | None,
     no_force: bool,
     accept: str | None,
+    strokes: str | None,
 ) -> None:
     """Fit a model to the demonstration DEMO (trajectory Parquet) and write MODEL."""
     from posedyn_cli.stages.fit import run_fit
@@ -197,11 +214,14 @@ def command(
         resume_gate=resume_gate,
         no_force=no_force,
         accept=accept,
+        strokes=strokes,
         command=_command_line(click.get_current_context()),
         announce=lambda message: click.echo(f"posedyn: {message}", err=True),
     )
     if res.recording is not None:
         click.echo(res.recording)
+    if res.warning is not None:
+        click.echo(f"posedyn: warning: {res.warning}", err=True)
     what = "matching" if res.method == "ds" else "reproduction"
     extra = []
     if res.force_time:
@@ -218,7 +238,12 @@ def command(
         f"{math.degrees(res.orientation_error):.3f} deg "
         f"(max {math.degrees(res.orientation_max):.3f} deg)"
     )
-    if res.method == "ds":
+    if "n_strokes" in res.details:
+        spans = ", ".join(f"{a:.2f}-{b:.2f}" for a, b in res.details["spans"])
+        click.echo(
+            f"strokes: {res.details['n_strokes']} ({spans} s), maps: {res.details['n_maps']}"
+        )
+    elif res.method == "ds":
         click.echo(
             f"maps: {res.details['n_maps']} (start/end residual "
             f"{res.details['start_error'] * 1e3:.2g}/{res.details['end_error'] * 1e3:.2g}"

@@ -49,6 +49,9 @@ class PlannerStep:
         desired force of eq. 13.
     done : bool
         Whether the planner considers the goal reached.
+    stroke : int or None
+        The stroke being run, 0 … S − 1, for a planner of many strokes
+        (:class:`posedyn_cli.learning.stroke_ds.StrokePlanner`); None for one stroke.
     """
 
     linear_velocity: np.ndarray
@@ -57,6 +60,7 @@ class PlannerStep:
     quaternion: np.ndarray
     demo_index: float
     done: bool
+    stroke: int | None = None
 
 
 class Planner(Protocol):

@@ -11,6 +11,12 @@ Kinds and versions:
 
 ``model-ds``/1
     The pose DS (:mod:`posedyn_cli.learning.pose_ds`); statistics in SI.
+``model-strokes``/1
+    A sequence of pose DSs, one per stroke of one demo
+    (:mod:`posedyn_cli.learning.stroke_ds`): the whole demo once, and per stroke ``i`` its
+    maps ``s{i}_h1`` (K_i, 7: centres, vectors, ρ), its g1 spline ``s{i}_g1_coef`` and
+    ``s{i}_frame`` (``rot_b1``, the map's scale); the header lists the strokes' sample
+    spans and times. At most :data:`~posedyn_cli.learning.strokes.MAX_STROKES`.
 ``model-dmp``/2
     The DMP baseline (:mod:`posedyn_cli.learning.dmp_model`); statistics in SI (m, rad,
     s) under the DS's key names. Version 1 held the same arrays and settings with the
@@ -40,6 +46,7 @@ from posedyn_cli.learning.settings import (
     check_header,
     field_ranges,
 )
+from posedyn_cli.learning.strokes import MAX_STROKES
 from posedyn_cli.ranges import Range
 
 DS_KIND = "model-ds"
@@ -47,7 +54,9 @@ DS_VERSION = 1
 DMP_KIND = "model-dmp"
 DMP_VERSION = 2
 #: The versions of each kind this posedyn reads.
-MODEL_VERSIONS: dict[str, tuple[int, ...]] = {DS_KIND: (1,), DMP_KIND: (1, 2)}
+STROKES_KIND = "model-strokes"
+STROKES_VERSION = 1
+MODEL_VERSIONS: dict[str, tuple[int, ...]] = {DS_KIND: (1,), DMP_KIND: (1, 2), STROKES_KIND: (1,)}
 
 #: K, the diffeomorphism's maps: at most what ``fit --maps`` can write.
 K = Dim("K", MAP_COUNT_RANGE)
@@ -95,6 +104,27 @@ MODEL_DMP_ARRAYS: dict[str, ArraySpec] = {
     "force_raw": ArraySpec((N,), required=False),
 }
 
+
+def _stroke_arrays(i: int) -> dict[str, ArraySpec]:
+    """Stroke ``i``'s arrays in a ``model-strokes`` file (present for ``i`` < the count)."""
+    return {
+        f"s{i}_h1": ArraySpec((Dim(f"K{i}", MAP_COUNT_RANGE), 7), required=False),
+        f"s{i}_g1_coef": ArraySpec((4, Dim(f"N{i}-1", PIECES.range), 3), required=False),
+        f"s{i}_frame": ArraySpec((4,), required=False),
+    }
+
+
+#: Arrays of a ``model-strokes`` file: the whole demo, then each stroke's.
+MODEL_STROKES_ARRAYS: dict[str, ArraySpec] = {
+    "demo_t": ArraySpec((N,)),
+    "demo_positions": ArraySpec((N, 3)),
+    "demo_quaternions": ArraySpec((N, 4)),
+    "force_smoothed": ArraySpec((N,), required=False),
+    "force_raw": ArraySpec((N,), required=False),
+}
+for _i in range(MAX_STROKES):
+    MODEL_STROKES_ARRAYS.update(_stroke_arrays(_i))
+
 #: The arrays each kind declares; :func:`posedyn_cli.io.model_file.load_model` refuses an
 #: array not listed for the file's kind, a missing required one, and one of another dtype
 #: or shape, before any data is decompressed. ``N`` (demo samples) and ``K``
@@ -103,6 +133,7 @@ MODEL_DMP_ARRAYS: dict[str, ArraySpec] = {
 MODEL_LAYOUTS: dict[str, Mapping[str, ArraySpec]] = {
     DS_KIND: MODEL_DS_ARRAYS,
     DMP_KIND: MODEL_DMP_ARRAYS,
+    STROKES_KIND: MODEL_STROKES_ARRAYS,
 }
 
 #: The pose DS's array fields (besides the map's ``h1_*`` and the force), named as in the

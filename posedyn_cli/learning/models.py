@@ -1,8 +1,9 @@
 """Load any posedyn model file as a :class:`~posedyn_cli.interfaces.planner.Planner`.
 
-Dispatches on the model kind: ``model-ds`` (version 1, :mod:`posedyn_cli.learning.pose_ds`)
-and ``model-dmp`` (versions 1 and 2, :mod:`posedyn_cli.learning.dmp_model`); the kinds,
-versions and array layouts are :mod:`posedyn_cli.io.model_codecs`.
+Dispatches on the model kind: ``model-ds`` (version 1, :mod:`posedyn_cli.learning.pose_ds`),
+``model-strokes`` (version 1, :mod:`posedyn_cli.learning.stroke_ds`) and ``model-dmp``
+(versions 1 and 2, :mod:`posedyn_cli.learning.dmp_model`); the kinds, versions and array
+layouts are :mod:`posedyn_cli.io.model_codecs`.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import numpy as np
 
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.interfaces.planner import Planner
-from posedyn_cli.io.model_codecs import MODEL_LAYOUTS, MODEL_VERSIONS
+from posedyn_cli.io.model_codecs import MODEL_LAYOUTS, MODEL_VERSIONS, STROKES_KIND
 from posedyn_cli.io.model_file import ModelFile
 from posedyn_cli.io.model_file import load_model as read_model_file
 from posedyn_cli.learning import pose_ds
@@ -23,6 +24,7 @@ from posedyn_cli.learning.model_checks import check_demo_times, check_dt, check_
 if TYPE_CHECKING:
     from posedyn_cli.learning.dmp_model import DmpFit
     from posedyn_cli.learning.pose_ds import PoseDSModel
+    from posedyn_cli.learning.stroke_ds import StrokeModel
 
 #: Model kinds and the schema versions this posedyn reads.
 MODEL_KINDS = MODEL_VERSIONS
@@ -56,6 +58,18 @@ def _ds_from_file(model: ModelFile, path: str | Path | None) -> pose_ds.PoseDSMo
         raise DataError(f"model-ds file is malformed ({exc})", path) from None
 
 
+def _strokes_from_file(model: ModelFile, path: str | Path | None) -> StrokeModel:
+    """The stroke DSs of a loaded ``model-strokes`` file; every problem a :class:`DataError`."""
+    from posedyn_cli.learning.stroke_ds import strokes_from_file
+
+    try:
+        return strokes_from_file(model)
+    except DataError as exc:
+        if path is None or exc.path is not None:
+            raise
+        raise DataError(str(exc), path) from None
+
+
 def planner_from_model_file(
     model: ModelFile, path: str | Path | None = None, **options: Any
 ) -> Planner:
@@ -63,6 +77,8 @@ def planner_from_model_file(
     try:
         if model.kind == pose_ds.MODEL_KIND:
             return _ds_from_file(model, path).planner(**options)
+        if model.kind == STROKES_KIND:
+            return _strokes_from_file(model, path).planner(**options)
         from posedyn_cli.learning.dmp_planner import load_dmp_planner
 
         try:
@@ -81,7 +97,7 @@ def load_planner(path: str | Path, **options: Any) -> Planner:
     Parameters
     ----------
     path : path-like
-        A ``model-ds``/1 or ``model-dmp``/1–2 file.
+        A ``model-ds``/1, ``model-strokes``/1 or ``model-dmp``/1–2 file.
     **options
         Passed to the planner (DS: ``max_linear_speed`` m/s, ``max_angular_speed`` rad/s,
         ``done_tolerance`` m; DMP: ``goal_tolerance`` m).
@@ -112,7 +128,7 @@ def load_model_meta(path: str | Path) -> dict[str, Any]:
         t = np.asarray(a["demo_t"], dtype=np.float64)
         p = np.asarray(a["demo_positions"], dtype=np.float64)
         q = np.asarray(a["demo_quaternions"], dtype=np.float64)
-        ds = model.kind == pose_ds.MODEL_KIND
+        ds = model.kind in (pose_ds.MODEL_KIND, STROKES_KIND)
         dt_value = model.meta["dt"] if ds else model.meta["dmp"]["dt"]
     except (KeyError, TypeError, ValueError):
         raise DataError(f"{model.kind} file lacks its demo samples or dt", path) from None
@@ -127,7 +143,7 @@ def load_model_meta(path: str | Path) -> dict[str, Any]:
     return {
         "kind": model.kind,
         "version": model.version,
-        "method": "ds" if model.kind == pose_ds.MODEL_KIND else "dmp",
+        "method": "ds" if ds else "dmp",
         "dt": dt,
         "duration": float(t[-1] - t[0]),
         "n_samples": int(t.shape[0]),
@@ -139,18 +155,18 @@ def load_model_meta(path: str | Path) -> dict[str, Any]:
     }
 
 
-def load_model(path: str | Path) -> PoseDSModel | DmpFit:
+def load_model(path: str | Path) -> PoseDSModel | StrokeModel | DmpFit:
     """Load a model file as the fitted model itself (not its planner).
 
     Parameters
     ----------
     path : path-like
-        A ``model-ds`` or ``model-dmp`` file (as ``posedyn fit`` writes it).
+        A ``model-ds``, ``model-strokes`` or ``model-dmp`` file (as ``posedyn fit`` writes it).
 
     Returns
     -------
-    PoseDSModel or DmpFit
-        The fitted pose DS, or the fitted DMP; ``.planner()`` (DS) or
+    PoseDSModel, StrokeModel or DmpFit
+        The fitted pose DS, the stroke DSs, or the fitted DMP; ``.planner()`` (DS) or
         :func:`load_planner` gives the planner.
 
     Raises
@@ -161,6 +177,8 @@ def load_model(path: str | Path) -> PoseDSModel | DmpFit:
     model = _load(path)
     if model.kind == pose_ds.MODEL_KIND:
         return _ds_from_file(model, path)
+    if model.kind == STROKES_KIND:
+        return _strokes_from_file(model, path)
     from posedyn_cli.learning.dmp_model import load_dmp
 
     try:

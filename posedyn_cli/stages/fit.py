@@ -87,6 +87,8 @@ class FitResult:
     jit_time: float
     details: dict[str, Any]
     recording: str | None = None
+    #: One line when one pose DS cannot follow the demo (``--strokes`` not given).
+    warning: str | None = None
 
 
 def check_demo(demo: Trajectory, path: Path, method: str) -> None:
@@ -167,6 +169,7 @@ def run_fit(
     announce: Callable[[str], None] | None = None,
     no_force: bool = False,
     accept: str | None = None,
+    strokes: str | None = None,
 ) -> FitResult:
     """Fit a model to a demo and write the model file atomically.
 
@@ -205,6 +208,10 @@ def run_fit(
     accept : str, optional
         A recording kind other than ``stroke`` to fit anyway
         (:mod:`posedyn_cli.learning.recording_kind`); the model's metadata records it.
+    strokes : str, optional
+        ``"auto"`` or ``"T1,T2,…"`` (s): one DS per stroke in a ``model-strokes`` file
+        (:mod:`posedyn_cli.stages.fit_strokes`); without it a DS fit warns (``warning``)
+        when one DS cannot follow the demo.
 
     Raises
     ------
@@ -219,7 +226,7 @@ def run_fit(
         raise ConfigError(f"option --method: {method!r}, expected one of {', '.join(METHODS)}")
     demo_path = Path(demo_path)
     demo = read_trajectory(demo_path, kinds=("demo", "trajectory"), min_rows=MIN_SAMPLES)
-    check_demo(demo, demo_path, method)
+    check_demo(demo, demo_path, method if strokes is None else "strokes")
     if not demo.has_wrench and not no_force:
         raise DataError(
             f"no wrench columns ({', '.join(WRENCH_COLUMNS)}): the contact task needs demo 2's "
@@ -259,6 +266,27 @@ def run_fit(
         n_maps, match_beta, rho_fraction, tolerance, beta, p_ratio, force_lam, resume_gate
     )
     jit_time = warm_up(announce)
+    if strokes is not None:
+        from posedyn_cli.stages.fit_strokes import run_fit_strokes
+
+        r = run_fit_strokes(demo, demo_path, out_path, strokes, settings, force_lam, meta)
+        return FitResult(
+            path=r["path"],
+            method="ds",
+            fit_time=r["fit_time"],
+            force_time=r["force_time"],
+            position_error=r["position_rms"],
+            position_max=r["position_max"],
+            orientation_error=r["orientation_rms"],
+            orientation_max=r["orientation_max"],
+            n_samples=len(demo),
+            jit_time=jit_time,
+            details=r,
+            recording=recording,
+        )
+    from posedyn_cli.stages.fit_strokes import stroke_warning
+
+    warning = stroke_warning(demo)
     model = fit_pose_ds(demo.t, demo.positions, demo.quaternions, None, settings)
     tic = time.perf_counter()
     model.force = demo_force_profile(demo, lam=force_lam, path=demo_path)
@@ -279,6 +307,7 @@ def run_fit(
         jit_time=jit_time,
         details=dict(s),
         recording=recording,
+        warning=warning,
     )
 
 

@@ -225,6 +225,9 @@ def run_plan(
     fields["demo_index"] = {"unit": "1"}
     fields["perturbation"] = {"unit": "1"}
     for c in ro.latent:
+        if c == "stroke":  # a model-strokes planner's stroke index
+            fields[c] = {"unit": "1"}
+            continue
         fields[c] = {
             "unit": "m" if c in ("latent_x", "latent_y", "latent_z") else "1",
             "frame": "A",
