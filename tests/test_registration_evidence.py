@@ -160,7 +160,8 @@ def test_register_a_press_recording_on_a_level_table(tmp_path) -> None:
     )
     src = write_record_py(tmp_path / "press.txt", rec)
     demo = tmp_path / "press.parquet"
-    res = CliRunner().invoke(cli, ["import-rtde", str(src), "-o", str(demo), "--contact-only"])
+    args = ["import-rtde", str(src), "-o", str(demo), "--contact-only", "--accept", "press"]
+    res = CliRunner().invoke(cli, args)
     assert res.exit_code == 0, res.output
     table = flat_table_stl(tmp_path / "table.stl")
     res = CliRunner().invoke(cli, ["register", str(demo), "--mold", str(table)])
