@@ -93,8 +93,8 @@ def test_a_run_directory_with_an_added_file_is_not_replaced(inputs, tmp_path) ->
 
 def test_a_run_directory_without_the_marker_is_not_replaced(inputs, tmp_path) -> None:  # noqa: F811
     out = make_run_dir(tmp_path / "run")
-    (out / OUTPUT_MARKER).unlink()  # e.g. written by hand in the same layout
-    _refused(COMMANDS["reproduce-offline"](inputs, out), 1, "no .posedyn-output marker", tmp_path)
+    (out / OUTPUT_MARKER).unlink()  # an older posedyn's, or written by hand in its layout
+    _refused(COMMANDS["reproduce-offline"](inputs, out), 1, "remove it to let posedyn", tmp_path)
 
 
 def test_a_forged_marker_of_another_kind_does_not_make_it_a_run(inputs, tmp_path) -> None:  # noqa: F811

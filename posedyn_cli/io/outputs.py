@@ -315,7 +315,13 @@ def check_output_dir(
         if marker is not None and marker.kind in kinds and marker.files is not None:
             names = sorted(set(names) - {*marker.files, OUTPUT_MARKER})
         shown = ", ".join(names[:3]) + (f" and {len(names) - 3} more" if len(names) > 3 else "")
-        if marker is None:
+        if marker is None and _metrics_schema(output) == METRICS_SCHEMA:
+            # a hint only: ownership is never granted by what the directory holds
+            why = (
+                f"a {noun} of an older posedyn, without the .posedyn-output marker that "
+                "proves ownership now (remove it to let posedyn write there)"
+            )
+        elif marker is None:
             why = f"not a posedyn {noun} (no .posedyn-output marker; it holds {shown})"
         elif marker.kind not in kinds:
             why = f"not a posedyn {noun} but a posedyn {marker.kind} directory"
