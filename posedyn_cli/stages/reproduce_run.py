@@ -60,7 +60,9 @@ from posedyn_cli.stages.reproduce_config import (
 )
 from posedyn_cli.stages.reproduce_hand import InteractionScript, make_hand
 
-_MODEL_KIND = {"ds": "model-ds", "dmp": "model-dmp"}
+#: The model kinds each planner runs: the DS planner runs one pose DS or a sequence of them
+#: (``fit --strokes``: one DS per stroke, each converging to the next stroke's start).
+_MODEL_KIND = {"ds": ("model-ds", "model-strokes"), "dmp": ("model-dmp",)}
 
 
 @dataclass(frozen=True)
@@ -147,10 +149,10 @@ def load_run_planner(
         raise ConfigError(f"--planner {request.planner} needs --model")
     model = load_model_file(request.model)
     wanted = _MODEL_KIND[request.planner]
-    if model.kind != wanted:
+    if model.kind not in wanted:
         raise ConfigError(
-            f"--planner {request.planner} needs a {wanted} file, --model {request.model} is "
-            f"a {model.kind} (fit it with --method {request.planner})"
+            f"--planner {request.planner} needs a {' or '.join(wanted)} file, --model "
+            f"{request.model} is a {model.kind} (fit it with --method {request.planner})"
         )
     if request.planner == "ds":
         gate = {} if cfg.resume_gate is None else {"resume_gate": cfg.resume_gate}
