@@ -131,13 +131,15 @@ def resumes_nearer(chain: str) -> Callable[[dict[str, Path]], Outcome]:
 
 
 def cannot_return(chain: str) -> Callable[[dict[str, Path]], Outcome]:
-    """The DMP completes and recontacts off the path (> 5 mm from the let-go point)."""
+    """The DMP runs to its end without a safety stop and recontacts off the path (> 5 mm
+    from the let-go point): whether it then counts as completed is the outcome's business
+    (it does not cover 90 % of the path)."""
 
     def f(chains: dict[str, Path]) -> Outcome:
         rs = runs_of(chains[chain], "dmp-interaction")
         resume = [r.get("resume_distance_max_m") for r in rs]
         ok = [
-            bool(r["completed"]) and d is not None and d > ON_PATH
+            not r["aborted"] and d is not None and d > ON_PATH
             for r, d in zip(rs, resume, strict=True)
         ]
         finite = [d for d in resume if d is not None]
@@ -169,7 +171,7 @@ CLAIMS: list[tuple[str, Callable[[dict[str, Path]], Outcome]]] = [
     ("layup: DS nominal completes", completes("layup", "ds-nominal")),
     ("layup: DS under interaction completes", completes("layup", "ds-interaction")),
     ("layup: DS resumes nearer the let-go point than the DMP (per seed)", resumes_nearer("layup")),
-    ("layup: DMP under interaction completes but recontacts > 5 mm away", cannot_return("layup")),
+    ("layup: DMP under interaction: no stop, recontacts > 5 mm away", cannot_return("layup")),
     ("realistic: DS nominal completes", completes("realistic", "ds-nominal")),
     ("realistic: DS under interaction completes", completes("realistic", "ds-interaction")),
     ("realistic: DS resumes nearer the let-go point than the DMP (per seed)",

@@ -172,7 +172,7 @@ def test_offline_at_the_ur_command_rate(data, tmp_path) -> None:
 @pytest.mark.parametrize(
     ("args", "model", "code", "message"),
     [
-        (("--planner", "ds"), "dmp", 2, "needs a model-ds file"),
+        (("--planner", "ds"), "dmp", 2, "needs a model-ds or model-strokes file"),
         (("--planner", "dmp"), "ds", 2, "needs a model-dmp file"),
         (("--planner", "dmp"), "", 2, "--planner dmp needs --model"),
         (("--scenario", "nope"), "ds", 2, "no scenario [scenarios.nope]"),
@@ -294,7 +294,7 @@ def test_repeats_run_seeded_variations_in_parallel(data, tmp_path) -> None:
 def test_repeats_with_a_wrong_model_leave_no_directory(data, tmp_path) -> None:
     out = tmp_path / "reps-bad"
     res = _run(data, out, "ds", "nominal", "--repeats", "2", model="dmp")
-    assert res.exit_code == 2 and "needs a model-ds file" in res.output
+    assert res.exit_code == 2 and "needs a model-ds or model-strokes file" in res.output
     assert not out.exists()
 
 
