@@ -72,6 +72,35 @@ class PipelineFile:
         return node
 
 
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """Parse a TOML file posedyn reads as configuration (a pipeline, a column map).
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    what : str
+        What the file is, for the message of a missing one (``"pipeline file"``).
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file: missing, unreadable, not UTF-8 or not valid TOML.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"no such {what}", path)
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"not valid TOML ({exc})", path) from None
+    except UnicodeDecodeError:
+        raise ConfigError("not a TOML text file (not valid UTF-8)", path) from None
+    except OSError as exc:
+        raise ConfigError(f"cannot be read ({exc.strerror or type(exc).__name__})", path) from None
+
+
 def load_pipeline(path: str | Path) -> PipelineFile:
     """Parse a pipeline TOML file.
 
@@ -81,17 +110,7 @@ def load_pipeline(path: str | Path) -> PipelineFile:
         If the file is missing or is not valid TOML.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError("no such pipeline file", path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"not valid TOML ({exc})", path) from None
-    except UnicodeDecodeError:
-        raise ConfigError("not a TOML text file (not valid UTF-8)", path) from None
-    except OSError as exc:
-        raise ConfigError(f"cannot be read ({exc.strerror or type(exc).__name__})", path) from None
+    data = read_toml(path, "pipeline file")
     _check_tables(data, path)
     return PipelineFile(path=path, data=data)
 

@@ -22,6 +22,8 @@ ROTATION = Range(-math.pi, math.pi, "rad", "a rotation vector of at most half a 
 YAW_DEG = Range(-360.0, 360.0, "deg", "one turn either way")
 #: A component of a tool tip's offset from the TCP.
 TOOL_OFFSET = Range(-0.5, 0.5, "m", "a tool on the UR5e's flange: its tip within 0.5 m")
+#: The UR5e's built-in force/torque sensor range, N (UR5e datasheet).
+UR_SENSOR_FORCE = 50.0
 #: A force threshold or limit read by the flange sensor.
 FORCE = Range(
     0.0,

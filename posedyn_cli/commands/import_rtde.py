@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -173,21 +173,7 @@ def report(res: ImportResult) -> None:
     help="Output trajectory Parquet (kind demo, source robot).",
 )
 @recording_options
-def command(
-    csv: Path,
-    output: Path,
-    tool_offset: tuple[float, ...] | None,
-    rate: float | None,
-    t_start: float | None,
-    t_end: float | None,
-    contact_only: bool,
-    contact_force: float | None,
-    contact_settle: float,
-    max_force: float | None,
-    pipeline: Path | None,
-    allow_no_force: bool,
-    accept: str | None,
-) -> None:
+def command(csv: Path, output: Path, **recording: Any) -> None:
     """Convert a recording of a real UR e-series to a demo trajectory.
 
     Reads UR's RTDE client record.py files (space-separated) and ur_rtde
@@ -200,17 +186,5 @@ def command(
     """
     from posedyn_cli.stages.import_rtde import import_rtde
 
-    opts = build_options(
-        tool_offset,
-        rate,
-        t_start,
-        t_end,
-        contact_only,
-        contact_force,
-        contact_settle,
-        max_force,
-        pipeline,
-        allow_no_force,
-        accept,
-    )
+    opts = build_options(**recording)  # the values of RECORDING_OPTIONS
     report(import_rtde(csv, output, options=opts))

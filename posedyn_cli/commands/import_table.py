@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
@@ -27,22 +28,7 @@ from posedyn_cli.commands.import_rtde import build_options, recording_options, r
     help="Output trajectory Parquet (kind demo, source robot).",
 )
 @recording_options
-def command(
-    table: Path,
-    column_map: Path,
-    output: Path,
-    tool_offset: tuple[float, ...] | None,
-    rate: float | None,
-    t_start: float | None,
-    t_end: float | None,
-    contact_only: bool,
-    contact_force: float | None,
-    contact_settle: float,
-    max_force: float | None,
-    pipeline: Path | None,
-    allow_no_force: bool,
-    accept: str | None,
-) -> None:
+def command(table: Path, column_map: Path, output: Path, **recording: Any) -> None:
     """Convert a recording of any arm, a plain table, to a demo trajectory.
 
     TABLE is a CSV (one header line; comma, tab, semicolon or space separated) or a
@@ -55,17 +41,5 @@ def command(
     """
     from posedyn_cli.stages.import_table import import_table
 
-    opts = build_options(
-        tool_offset,
-        rate,
-        t_start,
-        t_end,
-        contact_only,
-        contact_force,
-        contact_settle,
-        max_force,
-        pipeline,
-        allow_no_force,
-        accept,
-    )
+    opts = build_options(**recording)  # the values of RECORDING_OPTIONS
     report(import_table(table, column_map, output, options=opts))

@@ -68,6 +68,7 @@ from posedyn_cli.geometry.vector import norm
 from posedyn_cli.interfaces.events import Event
 from posedyn_cli.interfaces.subtask import Subtask
 from posedyn_cli.ranges import Range
+from posedyn_cli.workspace import UR_SENSOR_FORCE
 
 # the states under short names
 REACH = Subtask.REACH
@@ -80,8 +81,6 @@ ABORTED = Subtask.ABORTED
 TERMINAL = (DONE, INCOMPLETE, ABORTED)
 
 
-#: The UR5e's built-in force/torque sensor range (S_in), N (UR5e datasheet).
-UR_SENSOR_FORCE = 50.0
 #: The largest force range of the sensors the cells model for S_out (the realistic cell's
 #: external ATI Mini45-class sensor), N; the ideal cell's S_out reads the UR5e's 50 N.
 OUTER_SENSOR_FORCE = 145.0

@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 from posedyn_cli.geometry.mold import MoldSurface
+from posedyn_cli.geometry.path_derivative import local_velocity
 
 #: Eigenvalues of the information matrix (rotations scaled by the mold's size) below this
 #: share of the largest are directions the evidence leaves free.
@@ -58,7 +59,11 @@ COMPLIANCE_PRIOR = 2e-5
 SLIDING_LEAN = 0.8
 #: The force sensor's noise, N: a force of F gives its direction to about FORCE_NOISE / F.
 FORCE_NOISE = 2.0
-#: The noise of :func:`tip_velocity` on a UR's encoders (~10 µm a sample), m/s, and the
+#: The windows of the tip's velocity (``local_velocity``, a local quadratic fit), s: the
+#: motion's direction over 0.1 s, and over 0.5 s whether the tool has settled.
+VELOCITY_WINDOW = 0.1
+SETTLED_WINDOW = 0.5
+#: The noise of the 0.1 s velocity on a UR's encoders (~10 µm a sample), m/s, and the
 #: largest friction coefficient assumed.
 VELOCITY_NOISE = 1.5e-4
 MU_MAX = 0.5
@@ -341,14 +346,15 @@ def force_evidence(
     forces : array_like, shape (N, 3)
         Contact forces (the tool's action on the mold), N; none may be zero.
     velocities : array_like, shape (N, 3), optional
-        Tool-tip velocities, m/s, smooth ones (:func:`tip_velocity`); None: all still.
+        Tool-tip velocities, m/s, smooth ones (``local_velocity`` over
+        :data:`VELOCITY_WINDOW`); None: all still.
     min_speed : float
         Speed below which the tool counts as at rest, m/s (Coulomb friction acts at any
-        speed; 0.5 mm/s is about 3 sd of :func:`tip_velocity`'s noise on a UR's encoders).
+        speed; 0.5 mm/s is about 3 sd of that velocity's noise on a UR's encoders).
         A moving sample slides when its motion is more than 37° off the force's line
         (:data:`SLIDING_LEAN`).
     settled : array_like, shape (N, 3), optional
-        Tip velocities over a longer window (:func:`tip_velocity` over 0.5 s): a sample is
+        Tip velocities over a longer window (:data:`SETTLED_WINDOW`): a sample is
         still only when its speed is below ``min_speed`` too, so the friction that holds a
         tool that just stopped or is about to move is not taken for a tilt; and a slide's
         plane pins the turn about this direction (:attr:`ForceEvidence.heading`).
@@ -444,7 +450,8 @@ def _force_terms(
 def path_evidence(
     t: ArrayLike, positions: ArrayLike, forces: ArrayLike, contact: ArrayLike | None = None
 ) -> ForceEvidence:
-    """:func:`force_evidence` of a recorded path: its velocities over 0.1 s and 0.5 s.
+    """:func:`force_evidence` of a recorded path: its velocities over
+    :data:`VELOCITY_WINDOW` and :data:`SETTLED_WINDOW`.
 
     Parameters
     ----------
@@ -459,27 +466,11 @@ def path_evidence(
     """
     p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     keep = np.ones(len(p), bool) if contact is None else np.asarray(contact, bool)
-    v = tip_velocity(t, p)
-    settled = tip_velocity(t, p, window=0.5)
+    ts = np.asarray(t, dtype=np.float64).reshape(-1)
+    v = local_velocity(ts, p, VELOCITY_WINDOW)
+    settled = local_velocity(ts, p, SETTLED_WINDOW)
     f = np.asarray(forces, dtype=np.float64).reshape(-1, 3)
     return force_evidence(f[keep], v[keep], settled=settled[keep])
-
-
-def tip_velocity(t: ArrayLike, positions: ArrayLike, window: float = 0.1) -> NDArray[np.float64]:
-    """Velocities of a sampled path by central differences over ``window`` seconds, m/s.
-
-    A long baseline keeps the encoder noise (~10 µm a sample) from turning the velocity's
-    direction, which :func:`observed_normals` relies on.
-    """
-    t = np.asarray(t, dtype=np.float64).reshape(-1)
-    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    if len(t) < 2:
-        return np.zeros_like(p)
-    hi = np.searchsorted(t, t + 0.5 * window, side="right") - 1
-    lo = np.searchsorted(t, t - 0.5 * window, side="left")
-    hi = np.maximum(hi, np.minimum(np.arange(len(t)) + 1, len(t) - 1))
-    lo = np.minimum(lo, np.maximum(np.arange(len(t)) - 1, 0))
-    return (p[hi] - p[lo]) / (t[hi] - t[lo])[:, None]
 
 
 def register_mold(

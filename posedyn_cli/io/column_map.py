@@ -34,11 +34,11 @@ the map file and the key.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from posedyn_cli.config import read_toml
 from posedyn_cli.errors import ConfigError
 
 #: The orientation keys of ``[columns]`` and how many columns each takes.
@@ -150,14 +150,7 @@ def read_column_map(path: str | Path) -> ColumnMap:
         Naming the file and the key of the first mistake.
     """
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError("no such column map", path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except UnicodeDecodeError:
-        raise ConfigError("not a column map: not UTF-8 text", path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"not valid TOML ({exc})", path) from None
+    data = read_toml(path, "column map")
     for name, value in data.items():
         if name == "robot":
             if not isinstance(value, str):

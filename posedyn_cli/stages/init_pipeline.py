@@ -38,9 +38,8 @@ from posedyn_cli.io.trajectory import read_trajectory
 from posedyn_cli.learning.recording_kind import check_kind, classify_demo
 from posedyn_cli.stages.pipeline_tables import check_pipeline
 from posedyn_cli.stages.register import read_mold_pose, run_register
+from posedyn_cli.workspace import UR_SENSOR_FORCE
 
-#: The UR5e's built-in force/torque sensor range, N.
-UR_SENSOR_RANGE = 50.0
 #: Normal force that counts as contact, N (the template's [supervisor] contact_force).
 CONTACT_FORCE = 3.0
 #: Control period of a UR e-series (500 Hz), s.
@@ -219,7 +218,7 @@ def init_pipeline(
     fz = tr.wrench[:, 2]
     contact = fz[fz >= CONTACT_FORCE]
     f99 = float(np.percentile(contact, 99)) if len(contact) else 0.0
-    max_desired = min(0.8 * UR_SENSOR_RANGE, math.ceil(f99)) if f99 > 0 else 0.8 * UR_SENSOR_RANGE
+    max_desired = min(0.8 * UR_SENSOR_FORCE, math.ceil(f99)) if f99 > 0 else 0.8 * UR_SENSOR_FORCE
     p, t = tr.positions, tr.t
     speed = np.linalg.norm(np.diff(p, axis=0), axis=1) / np.diff(t)
     v99 = float(np.percentile(speed, 99))
@@ -242,7 +241,7 @@ def init_pipeline(
     text = set_key(text, "mold", "position", _toml_list(pos))
     if angle > 0.0:
         text = set_key(text, "mold", "rotation", _toml_list(rot, 8))
-    text = set_key(text, "supervisor", "max_contact_force", f"{UR_SENSOR_RANGE:g}")
+    text = set_key(text, "supervisor", "max_contact_force", f"{UR_SENSOR_FORCE:g}")
     text = set_key(text, "supervisor", "max_desired_force", f"{float(max_desired):g}")
     text = set_key(text, "reproduce", "control_period", f"{UR_CONTROL_PERIOD:g}")
     text = set_key(text, "reproduce", "planner_input", '"force-compensated"')
@@ -253,16 +252,16 @@ def init_pipeline(
     with atomic_path(output) as tmp:
         tmp.write_text(text, encoding="utf-8")
         check_written(tmp, output, tpl)
-    if f99 > UR_SENSOR_RANGE:
+    if f99 > UR_SENSOR_FORCE:
         warnings.append(
             f"the demo presses up to {f99:.0f} N (99th percentile), beyond the "
-            f"{UR_SENSOR_RANGE:g} N sensor range: the desired force is clipped to "
+            f"{UR_SENSOR_FORCE:g} N sensor range: the desired force is clipped to "
             f"{max_desired:g} N"
         )
     lines = ((recording,) if recording else ()) + (
         f"[mold] stl = {stl_text}, position = {_toml_list(pos, 5)} m, rotation = "
         f"{_toml_list(rot, 5)} rad ({math.degrees(angle):.3f} deg)",
-        f"[supervisor] max_contact_force = {UR_SENSOR_RANGE:g} N, max_desired_force = "
+        f"[supervisor] max_contact_force = {UR_SENSOR_FORCE:g} N, max_desired_force = "
         f"{max_desired:g} N (the demo's contact force: 99th percentile {f99:.1f} N)",
         f"[reproduce] control_period = {UR_CONTROL_PERIOD:g} s, planner_input = "
         f"force-compensated, planner_max_linear_speed = {lin_cap:g} m/s",

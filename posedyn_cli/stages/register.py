@@ -68,11 +68,6 @@ class RegisterResult:
         return out
 
 
-def contact_points(path: str | Path, contact_force: float = 3.0) -> np.ndarray:
-    """Tool-tip positions in {B} of a demo's contact samples (all if it has no wrench)."""
-    return contact_samples(path, contact_force)[0]
-
-
 def contact_samples(
     path: str | Path, contact_force: float = 3.0
 ) -> tuple[np.ndarray, ForceEvidence | None]:
