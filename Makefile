@@ -4,6 +4,8 @@
 #   make paper  the whole chain under pipelines/paper.toml (the paper's method as printed,
 #               every project addition off) in build/paper, then print its comparison and,
 #               when make demo's runs exist, both chains side by side (build/paper-vs-demo.md)
+#   make zigzag, make wiping  tasks of many strokes (a zig-zag layup, a wiping raster) in
+#               build/zigzag and build/wiping: DS one stroke per pass against DMP and offline
 #   make test   set up the environment if needed, run ruff, the test suite and the golden
 #               check on reduced chains (build/ci and build/ci/paper, $(CI_REPEATS) repeats)
 #   make lock   re-resolve requirements/lock.txt (exact versions with hashes) to the newest
@@ -43,7 +45,7 @@ export OMP_NUM_THREADS := 1
 
 .PHONY: demo paper test test-fast lint typecheck warm known-mutants mutate venv mold plans \
         runs golden-check golden-compare golden-update paper-golden-update golden-write clean \
-        realistic lock test-latest
+        realistic zigzag wiping lock test-latest
 
 # The code that makes the artefacts: a content hash of the package sources and of
 # pyproject.toml names a stamp file in $(BUILD), and the first stage depends on it (the
@@ -122,8 +124,10 @@ $(WARM): | $(STAMP)
 
 warm: $(WARM) $(WARM_CELL)
 
+# DS_FIT_ARGS: more fit options for the DS (make zigzag: --strokes auto).
+DS_FIT_ARGS ?=
 $(BUILD)/model-ds.npz: $(BUILD)/demo2.parquet $(CODE_STAMP) | $(WARM)
-	$(POSEDYN) fit $< --method ds -o $@
+	$(POSEDYN) fit $< --method ds $(DS_FIT_ARGS) -o $@
 
 $(BUILD)/model-dmp.npz: $(BUILD)/demo2.parquet $(CODE_STAMP)
 	$(POSEDYN) fit $< --method dmp --dmp-variant joint7 -o $@
@@ -286,6 +290,19 @@ realistic: $(STAMP)
 	$(MAKE) --no-print-directory BUILD=build/realistic PIPELINE=pipelines/realistic.toml \
 	  plans build/realistic/comparison.md
 	@cat build/realistic/comparison.md
+
+# Tasks of many strokes (docs/strokes.md): the zig-zag layup of pipelines/zigzag.toml and
+# the wiping raster of pipelines/wiping.toml, each in build/NAME, the DS fitted one stroke
+# per pass, against the DMP and the offline playback (which take the demo whole), nominal
+# and under interaction.
+STROKE_TASKS := zigzag wiping
+STROKE_PLANNERS := ds dmp offline
+$(STROKE_TASKS): $(STAMP)
+	$(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=build/$@ \
+	  PIPELINE=pipelines/$@.toml PLANNERS="$(STROKE_PLANNERS)" \
+	  SCENARIOS="nominal interaction" DS_FIT_ARGS="--strokes auto" \
+	  plans build/$@/comparison.md
+	@cat build/$@/comparison.md
 
 # ---------------------------------------------------------------- mutation testing
 # MUTATE_GROUPS: a subset of [tool.posedyn-mutate.groups] (default all); MUTATE_ARGS=--keep

@@ -148,6 +148,72 @@ class DemoPath:
         return proj.distance, ori, proj.arc
 
 
+class StrokedPath:
+    """The demo path cut into strokes: each pose is projected on one stroke's part of it.
+
+    A task of many strokes goes back and forth over the same surface, so the nearest point
+    of the whole path may lie on another pass than the one being done (and a pose held
+    away from the mold is nearest to whichever pass happens to be closest). Here each pose
+    is projected on the part of the path of the stroke it belongs to; arcs and segment
+    indices stay those of the whole path.
+
+    Parameters
+    ----------
+    path : DemoPath
+        The whole demonstration.
+    bounds : array_like of int, shape (S + 1,)
+        Demo sample indices of the stroke boundaries, 0 … N − 1 (stroke ``k`` holds samples
+        ``bounds[k] … bounds[k + 1]``), as :func:`posedyn_cli.learning.strokes.split_strokes`
+        gives them.
+    """
+
+    def __init__(self, path: DemoPath, bounds: ArrayLike) -> None:
+        b = np.asarray(bounds, dtype=np.int64)
+        n = len(path.positions)
+        if b.ndim != 1 or len(b) < 2 or b[0] != 0 or b[-1] != n - 1 or np.any(np.diff(b) < 1):
+            raise ValueError(
+                f"stroke bounds must rise from 0 to {n - 1} (the demo's samples), got {b.tolist()}"
+            )
+        self.path = path
+        self.bounds = b
+        self._parts = [
+            DemoPath(path.positions[b0 : b1 + 1]) for b0, b1 in zip(b[:-1], b[1:], strict=True)
+        ]
+
+    @property
+    def n_strokes(self) -> int:
+        """S, the number of strokes."""
+        return len(self._parts)
+
+    def stroke_of(self, demo_index: ArrayLike) -> NDArray[np.int64]:
+        """The stroke (0 … S − 1) holding each fractional demo sample index (a planner's
+        progress, ``PlannerStep.demo_index``); a shared boundary sample belongs to the
+        stroke it starts."""
+        i = np.asarray(demo_index, dtype=np.float64)
+        k = np.searchsorted(self.bounds, i, side="right") - 1
+        return np.clip(k, 0, self.n_strokes - 1).astype(np.int64)
+
+    def project(self, points: ArrayLike, strokes: ArrayLike) -> PathProjection:
+        """Project points (shape (M, 3), {B}, m) each on its stroke (shape (M,))."""
+        x = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        k = np.asarray(strokes, dtype=np.int64).reshape(-1)
+        if len(k) != len(x):
+            raise ValueError(f"{len(x)} points but {len(k)} strokes")
+        distance = np.empty(len(x))
+        segment = np.empty(len(x), dtype=np.int64)
+        fraction = np.empty(len(x))
+        point = np.empty((len(x), 3))
+        for s in np.unique(k):
+            rows = np.flatnonzero(k == s)
+            pr = self._parts[int(s)].project(x[rows])
+            distance[rows] = pr.distance
+            segment[rows] = pr.segment + self.bounds[int(s)]
+            fraction[rows] = pr.fraction
+            point[rows] = pr.point
+        arc = self.path.arc[segment] + fraction * self.path.segment_lengths[segment]
+        return PathProjection(distance, segment, fraction, arc, point)
+
+
 def path_errors(
     positions: ArrayLike,
     quaternions: ArrayLike,
@@ -219,6 +285,13 @@ class MetricSettings:
         point is complete, whatever the mold's height error; the position RMSE keeps that
         error). ``final_tangent_distance_m`` is reported whenever the tangent distance is
         the one used.
+    strokes : {"single", "auto"}
+        How a run is measured against the demo path. ``"single"`` (default): against the
+        whole path, each pose at its nearest point. ``"auto"``: the demo is a task of many
+        strokes (:func:`posedyn_cli.learning.strokes.split_strokes`); each pose is measured
+        against the stroke its planner is on (by the planner's ``demo_index``;
+        :class:`StrokedPath`), and the metrics are given per stroke too. A run of a model
+        of many strokes is measured by its own strokes either way.
     """
 
     contact_force: Annotated[
@@ -241,8 +314,11 @@ class MetricSettings:
         float, Range(0, 1, "m", "samples at most 1 m/s x 1 s apart along the path", min_open=True)
     ] = 0.01
     completion_axes: str = "contact"
+    strokes: str = "single"
 
     def __post_init__(self) -> None:
+        if self.strokes not in ("single", "auto"):
+            raise ValueError(f"strokes must be 'single' or 'auto', got {self.strokes!r}")
         if self.completion_axes not in ("contact", "all", "tangent"):
             raise ValueError(
                 "completion_axes must be 'contact', 'all' or 'tangent', "
@@ -314,6 +390,7 @@ def compute_run_metrics(
     events_df: pd.DataFrame,
     demo: Trajectory,
     settings: MetricSettings | None = None,
+    strokes: ArrayLike | None = None,
 ) -> dict[str, Any]:
     """The task metrics of one run (docs/file-contracts.md), JSON-ready (NaN where undefined).
 
@@ -328,6 +405,14 @@ def compute_run_metrics(
         The demonstration the run reproduces (demo 2), poses in {B}.
     settings : MetricSettings, optional
         Thresholds (defaults: the paper's).
+    strokes : array_like of int, optional
+        The demo's stroke boundaries (sample indices, :class:`StrokedPath`) for a task of
+        many strokes: each sample is measured against the stroke its planner is on (the
+        ``demo_index`` column), and the result adds ``strokes`` (per stroke: ``stroke``,
+        ``length_m``, ``coverage``, ``execute_time_s``, ``position_rmse_m``,
+        ``orientation_rmse_rad``, ``force_rmse_n``) and each interaction's
+        ``stroke_grab``/``stroke_recontact``; its release point is measured on the stroke
+        it was grabbed in.
 
     Returns
     -------
@@ -370,7 +455,16 @@ def compute_run_metrics(
     n = len(t)
     if n == 0:
         raise ValueError("run_df has no rows")
-    pos_err, ori_err, arc = path.errors(pos, quat)
+    stroked = None
+    stroke = None
+    if strokes is not None and len(np.asarray(strokes)) > 2:
+        stroked = StrokedPath(path, strokes)
+        stroke = stroked.stroke_of(run_df["demo_index"].to_numpy(np.float64))
+        proj = stroked.project(pos, stroke)
+    else:
+        proj = path.project(pos)
+    pos_err, arc = proj.distance, proj.arc
+    ori_err = angular_distance(path.orientation_at(proj.segment, proj.fraction), quat)
     dt = np.diff(t)
     step = np.concatenate([dt, [np.median(dt) if dt.size else 0.0]])
 
@@ -403,7 +497,7 @@ def compute_run_metrics(
     # the path (completion_axes "all" counts it)
     off_path = pos_err
     if st.completion_axes != "all":
-        off_path = _tangent_distance(pos - path.project(pos).point, quat)
+        off_path = _tangent_distance(pos - proj.point, quat)
     on_path = execute & (fn >= st.contact_force) & (off_path <= st.coverage_tolerance)
     coverage = (
         covered_length(arc, on_path, st.max_arc_step) / path.length if path.length > 0 else math.nan
@@ -423,7 +517,12 @@ def compute_run_metrics(
         gap = pos[-1] - path.positions[-1]
         done_distance = float(np.linalg.norm(gap - float(gap @ z_axis) * z_axis))
         extra["final_tangent_distance_m"] = done_distance
-    interactions = _interactions(t, arc, events_df)
+    interactions = _interactions(t, arc, events_df, stroked, pos, stroke)
+    per_stroke: dict[str, Any] = {}
+    if stroked is not None and stroke is not None:
+        per_stroke["strokes"] = _stroke_metrics(
+            stroked, stroke, step, execute, on_path, arc, pos_err, ori_err, ferr, st
+        )
     resume = [i["resume_distance_m"] for i in interactions]
     finite = [abs(r) for r in resume if math.isfinite(r)]
     return {
@@ -458,22 +557,72 @@ def compute_run_metrics(
         "interactions": interactions,
         "resume_distances_m": resume,
         "resume_distance_max_m": max(finite) if finite else math.nan,
+        **per_stroke,
     }
 
 
+def _stroke_metrics(
+    stroked: StrokedPath,
+    stroke: NDArray[np.int64],
+    step: NDArray[np.float64],
+    execute: NDArray[np.bool_],
+    on_path: NDArray[np.bool_],
+    arc: NDArray[np.float64],
+    pos_err: NDArray[np.float64],
+    ori_err: NDArray[np.float64],
+    ferr: NDArray[np.float64],
+    st: MetricSettings,
+) -> list[dict[str, Any]]:
+    """The per-stroke rows of ``compute_run_metrics``'s ``strokes``."""
+    full = stroked.path.arc
+    out = []
+    for k in range(stroked.n_strokes):
+        mine = stroke == k
+        ex = execute & mine
+        length = float(full[stroked.bounds[k + 1]] - full[stroked.bounds[k]])
+        covered = covered_length(arc, on_path & mine, st.max_arc_step)
+        out.append(
+            {
+                "stroke": k,
+                "length_m": length,
+                "coverage": covered / length if length > 0 else math.nan,
+                "execute_time_s": float(np.sum(step[ex])),
+                "position_rmse_m": _rms(pos_err[ex]),
+                "orientation_rmse_rad": _rms(ori_err[ex]),
+                "force_rmse_n": _rms(ferr[ex]),
+            }
+        )
+    return out
+
+
 def _interactions(
-    t: NDArray[np.float64], arc: NDArray[np.float64], events: pd.DataFrame
-) -> list[dict[str, float]]:
-    """Pair grabs with releases and the next entry into EXECUTE (see compute_run_metrics)."""
+    t: NDArray[np.float64],
+    arc: NDArray[np.float64],
+    events: pd.DataFrame,
+    stroked: StrokedPath | None = None,
+    pos: NDArray[np.float64] | None = None,
+    stroke: NDArray[np.int64] | None = None,
+) -> list[dict[str, Any]]:
+    """Pair grabs with releases and the next entry into EXECUTE (see compute_run_metrics).
+
+    With strokes, the release point is projected on the stroke the grab interrupted."""
     inter = int(Subtask.INTERACTION)
     ev = events.sort_values("t", kind="stable")
     et = ev["t"].to_numpy(np.float64)
     frm = ev["from_subtask"].to_numpy(np.int64)
     to = ev["to_subtask"].to_numpy(np.int64)
 
+    def index_at(time: float) -> int:
+        return min(int(np.searchsorted(t, time, side="left")), len(t) - 1)
+
     def arc_at(time: float) -> float:
-        i = min(int(np.searchsorted(t, time, side="left")), len(t) - 1)
-        return float(arc[i])
+        return float(arc[index_at(time)])
+
+    def arc_on_grabbed(time: float, t_grab: float) -> float:
+        if stroked is None or pos is None or stroke is None:
+            return arc_at(time)
+        i = index_at(time)
+        return float(stroked.project(pos[i : i + 1], stroke[[index_at(t_grab)]]).arc[0])
 
     out: list[dict[str, float]] = []
     for g in np.flatnonzero((to == inter) & (frm != inter)):
@@ -484,17 +633,19 @@ def _interactions(
         rec = np.flatnonzero((to == int(Subtask.EXECUTE)) & (et > t_rel)) if rel.size else rel
         t_rec = float(et[rec[0]]) if rec.size else math.nan
         s_grab = arc_at(t_grab)
-        s_rel = arc_at(t_rel) if rel.size else math.nan
+        s_rel = arc_on_grabbed(t_rel, t_grab) if rel.size else math.nan
         s_rec = arc_at(t_rec) if rec.size else math.nan
-        out.append(
-            {
-                "t_grab_s": t_grab,
-                "t_release_s": t_rel,
-                "t_recontact_s": t_rec,
-                "arc_grab_m": s_grab,
-                "arc_release_m": s_rel,
-                "arc_recontact_m": s_rec,
-                "resume_distance_m": s_rec - s_rel,
-            }
-        )
+        row: dict[str, Any] = {
+            "t_grab_s": t_grab,
+            "t_release_s": t_rel,
+            "t_recontact_s": t_rec,
+            "arc_grab_m": s_grab,
+            "arc_release_m": s_rel,
+            "arc_recontact_m": s_rec,
+            "resume_distance_m": s_rec - s_rel,
+        }
+        if stroke is not None:
+            row["stroke_grab"] = int(stroke[index_at(t_grab)])
+            row["stroke_recontact"] = int(stroke[index_at(t_rec)]) if rec.size else -1
+        out.append(row)
     return out

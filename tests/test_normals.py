@@ -274,7 +274,12 @@ def test_cli_with_pipeline_writes_metadata(default_demo: Path, tmp_path: Path) -
     assert meta["mold"]["position"] == [0.5, 0.0, 0.0]
     assert meta["mold"]["sha256"] == __import__("hashlib").sha256(MOLD_STL.read_bytes()).hexdigest()
     assert Path(meta["mold"]["path"]).resolve() == MOLD_STL.resolve()
-    assert meta["settings"] == {"max_distance": 0.01, "min_speed": 0.002, "smoothing": 0.1}
+    assert meta["settings"] == {
+        "max_distance": 0.01,
+        "min_speed": 0.002,
+        "smoothing": 0.1,
+        "heading": "motion",
+    }
     assert meta["demo"] == {"source": "test"}
     assert ref.fields["nx"]["frame"] == "B" and "outward" in ref.fields["nx"]["description"]
     assert ref.fields["surface_distance"]["unit"] == "m"
@@ -384,7 +389,7 @@ def test_cli_pipeline_tables_and_precedence(default_demo: Path, tmp_path: Path) 
     pipe = tmp_path / "p.toml"
     pipe.write_text(
         f'[mold]\nstl = "{MOLD_STL}"\nposition = [0.5, 0.0, 0.0]\n'
-        "[normals]\nsmoothing = 0.3\nmin_speed = 0.001\n"
+        '[normals]\nsmoothing = 0.3\nmin_speed = 0.001\nheading = "fixed"\n'
     )
     out = tmp_path / "ref.parquet"
     runner = CliRunner()
@@ -396,6 +401,7 @@ def test_cli_pipeline_tables_and_precedence(default_demo: Path, tmp_path: Path) 
         "max_distance": 0.01,
         "min_speed": 0.001,
         "smoothing": 0.3,
+        "heading": "fixed",
     }
     result = runner.invoke(
         cli,
@@ -406,12 +412,19 @@ def test_cli_pipeline_tables_and_precedence(default_demo: Path, tmp_path: Path) 
             str(pipe),
             "--smoothing",
             "0.15",
+            "--heading",
+            "motion",
             "-o",
             str(out),
         ],
     )
     assert result.exit_code == 0, result.output
     assert read_trajectory(out).meta["settings"]["smoothing"] == 0.15
+    assert read_trajectory(out).meta["settings"]["heading"] == "motion"
+    bad = runner.invoke(
+        cli, ["normals", str(default_demo), "--pipeline", str(pipe), "--heading", "x", "-o", "r"]
+    )
+    assert bad.exit_code == 2 and "'x' is not one of 'motion', 'fixed'" in bad.output
     # --mold wins over [mold].stl: a missing file named on the command line is reported
     result = runner.invoke(
         cli,
@@ -435,3 +448,33 @@ def test_cli_pipeline_tables_and_precedence(default_demo: Path, tmp_path: Path) 
     assert result.exit_code == 2
     assert "unknown key normals.smoothness" in result.output and str(pipe) in result.output
     assert not out.exists()
+
+
+def test_fixed_heading_keeps_the_first_direction_through_a_reversal(tmp_path: Path) -> None:
+    """heading = "fixed": y is the first direction of motion carried to each tangent plane,
+    through a reversal; "motion" turns y round with the motion."""
+    surf = cylinder()
+    mold = MoldSurface.from_stl(surf.write_stl(tmp_path / "cyl.stl"), (0.0, 0.0, 0.0))
+    t = np.arange(0.0, 4.0, 0.02)
+    # 8 cm out diagonally across the cylinder's curvature and back, at about 4 cm/s
+    u = np.where(t < 2.0, t / 2.0, 2.0 - t / 2.0)
+    phi = -0.2 + 0.3 * u
+    pos = np.column_stack([-0.05 + 0.05 * u, 0.2 * np.sin(phi), -0.05 + 0.2 * np.cos(phi) + 1e-4])
+    demo = Trajectory(pose_frame(t, pos, np.tile([1.0, 0, 0, 0], (len(t), 1))), "demo", {}, {})
+    ys = {}
+    for heading in ("motion", "fixed"):
+        ref = compute_reference(demo, mold, NormalsSettings(smoothing=0.2, heading=heading))
+        r = matrix_from_quat(ref[["qw", "qx", "qy", "qz"]].to_numpy())
+        normal = ref[["nx", "ny", "nz"]].to_numpy()
+        np.testing.assert_allclose(np.einsum("ij,ij->i", r[:, :, 2], normal), -1.0, atol=1e-9)
+        ys[heading] = (r[:, :, 1], normal)
+    y_motion, _ = ys["motion"]
+    y_fixed, normal = ys["fixed"]
+    first = y_motion[0]
+    carried = first - np.einsum("ij,j->i", normal, first)[:, None] * normal
+    carried /= np.linalg.norm(carried, axis=1, keepdims=True)
+    np.testing.assert_allclose(y_fixed, carried, atol=1e-9)
+    back = t > 2.5
+    assert np.all(np.einsum("ij,ij->i", y_motion[back], carried[back]) < -0.9)
+    with pytest.raises(ValueError, match="heading must be one of motion, fixed"):
+        NormalsSettings(heading="forward")

@@ -8,7 +8,7 @@ import click
 
 from posedyn_cli.commands.options import deferred, ranged, ranged_list
 from posedyn_cli.learning.settings import field_ranges
-from posedyn_cli.stages.normals_settings import NormalsSettings
+from posedyn_cli.stages.normals_settings import HEADINGS, NormalsSettings
 from posedyn_cli.workspace import POSITION
 
 #: The options' ranges: those the ``[normals]`` keys declare (one declaration for both).
@@ -70,6 +70,14 @@ _RANGES = field_ranges(NormalsSettings)
         NormalsSettings.smoothing,
     ),
 )
+@click.option(
+    "--heading",
+    type=click.Choice(HEADINGS),
+    default=None,
+    help="Tool y axis: along the motion at each sample (motion), or along the demo's first "
+    "direction of motion throughout (fixed: back-and-forth wiping, a zig-zag or a raster). "
+    "Default: [normals].heading of --pipeline, else motion.",
+)
 @click.pass_context
 def command(
     ctx: click.Context,
@@ -81,6 +89,7 @@ def command(
     max_distance: float | None,
     min_speed: float | None,
     smoothing: float | None,
+    heading: str | None,
 ) -> None:
     """Build the reference trajectory (demo positions, orientation from the mold normals).
 
@@ -101,6 +110,7 @@ def command(
         max_distance=max_distance,
         min_speed=min_speed,
         smoothing=smoothing,
+        heading=heading,
     )
     click.echo(
         f"wrote {result.output}: {result.rows} samples, distance to the mold max "

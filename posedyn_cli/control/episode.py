@@ -72,6 +72,7 @@ LOG_FIELDS = (
     "step_time",
     "demo_index",
     "correction_z",
+    "stroke",
 )
 
 
@@ -82,7 +83,8 @@ class EpisodeLog:
     ``t`` is time since the start of the run (s); poses in {B}; ``contact`` is ``F_e`` in
     {E} (pressing ``> 0`` along z), ``inner``/``outer`` the raw sensor readings, ``operator``
     the operator's wrench in {B} about the tip; ``subtask`` the supervisor's state
-    (:class:`~posedyn_cli.interfaces.subtask.Subtask`).
+    (:class:`~posedyn_cli.interfaces.subtask.Subtask`); ``stroke`` the planner's stroke
+    (``PlannerStep.stroke``; -1 for a planner of one stroke).
     """
 
     rows: dict[str, list] = field(default_factory=lambda: {k: [] for k in LOG_FIELDS})
@@ -185,6 +187,7 @@ def run_episode(
     interaction.reset()
     base_p, base_q = np.array(state.position, float), np.array(state.quaternion, float)
     last_index = 0.0
+    last_stroke: int | None = None
     warm_up_kernels()
     wall0 = time.perf_counter()
     while True:
@@ -210,8 +213,9 @@ def run_episode(
         bad = _non_finite_step(step)
         if bad:
             sup.abort(t, f"non-finite command from planner at t={t:.3f} s ({bad})")
-            step = _hold_step(state, last_index)
+            step = _hold_step(state, last_index, last_stroke)
         last_index = float(step.demo_index)
+        last_stroke = step.stroke
         sub = sup.update(
             t, p_plan, fe[:3], fi[:3], step.demo_index, step.done, tool_axis(state.quaternion)
         )
@@ -281,6 +285,7 @@ def run_episode(
             step_time,
             float(step.demo_index),
             dvz,
+            -1 if step.stroke is None else int(step.stroke),
         )
         if progress is not None:
             progress(t)
@@ -389,7 +394,7 @@ def _non_finite_step(step: PlannerStep) -> str:
     )
 
 
-def _hold_step(state: RobotState, demo_index: float) -> PlannerStep:
+def _hold_step(state: RobotState, demo_index: float, stroke: int | None = None) -> PlannerStep:
     """A planner output that holds the measured pose (replaces a non-finite one)."""
     return PlannerStep(
         np.zeros(3),
@@ -398,4 +403,5 @@ def _hold_step(state: RobotState, demo_index: float) -> PlannerStep:
         np.array(state.quaternion, float),
         demo_index,
         False,
+        stroke,
     )

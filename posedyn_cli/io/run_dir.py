@@ -23,6 +23,8 @@ A run directory holds four files:
     - ``step_time`` (s): wall time of the planner step.
     - ``demo_index`` (1): planner progress as a fractional demo sample index
       (``PlannerStep.demo_index``).
+    - ``stroke`` (int64, optional): the stroke a planner of many strokes is running,
+      0 … S − 1 (``PlannerStep.stroke``); absent for a planner of one stroke.
 
     Further columns are allowed and kept. ``posedyn.meta`` holds the :class:`RunInfo`
     fields and ``subtasks`` (code → name).

@@ -5,9 +5,13 @@ is cut into strokes that share their boundary samples; each stroke gets its own 
 (:func:`posedyn_cli.learning.pose_ds.fit_pose_ds` on its samples), whose attractor is its
 own last sample, i.e. the next stroke's first. :class:`StrokePlanner` runs them in order:
 the current stroke's DS is stepped from the measured pose, and the planner moves to the
-next stroke once that DS reports done (within its own ``done_tolerance`` and
-``done_angle`` of the stroke's end). A perturbed tool stays on its stroke (the DS resumes
-from any state) unless it is pushed to within the done tolerance of the stroke's end.
+next stroke once the tool is within ``switch_distance`` (1 mm) of the stroke's end in the
+end pose's tangent plane (the distance along its tool axis z_E is where the contact force
+and the tool's compliance put the tip, as in the supervisor's done rule) and within
+``done_angle``, or once that DS reports done and has come to rest (it cannot bring the tool
+nearer). A 3 mm switch (the DS's own done tolerance) left about 6 mm of every reversal
+untravelled. A perturbed tool stays on its stroke (the DS resumes from any state) unless
+it is pushed to within the switch distance of the stroke's end.
 
 The model file is ``model-strokes``/1 (layout in :mod:`posedyn_cli.io.model_codecs`).
 """
@@ -23,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from posedyn_cli.errors import DataError
-from posedyn_cli.geometry.quaternion import make_continuous
+from posedyn_cli.geometry.quaternion import make_continuous, rotation_matrix
 from posedyn_cli.interfaces.planner import PlannerStep
 from posedyn_cli.io.model_codecs import (
     STROKES_KIND,
@@ -53,6 +57,12 @@ from posedyn_cli.learning.strokes import (
 __all__ = ["MODEL_KIND", "StrokeModel", "StrokePlanner", "fit_strokes"]
 
 MODEL_KIND = STROKES_KIND
+
+#: Distance (m) to a stroke's end, in its tangent plane, that moves the planner on.
+SWITCH_DISTANCE = 0.001
+
+#: A DS that is done and commands less than this (m/s) cannot bring the tool nearer.
+REST_SPEED = 0.002
 
 
 @dataclass
@@ -208,6 +218,9 @@ class StrokePlanner:
     Parameters
     ----------
     model : StrokeModel
+    switch_distance : float
+        Distance (m) to a stroke's end, in its end pose's tangent plane, at which the
+        planner moves to the next stroke (see the module docstring).
     **options
         Every stroke's :class:`PoseDSPlanner` options (``max_linear_speed`` m/s,
         ``max_angular_speed`` rad/s, ``done_tolerance`` m, ``done_angle`` rad,
@@ -221,10 +234,20 @@ class StrokePlanner:
 
     name = "ds"
 
-    def __init__(self, model: StrokeModel, **options: Any) -> None:
+    def __init__(
+        self, model: StrokeModel, switch_distance: float = SWITCH_DISTANCE, **options: Any
+    ) -> None:
+        if not (math.isfinite(switch_distance) and switch_distance > 0):
+            raise ValueError(f"switch_distance must be a number of m > 0, got {switch_distance!r}")
         self.model = model
+        self.switch_distance = float(switch_distance)
         self._planners = [PoseDSPlanner(m, **options) for m in model.strokes]
         self.stroke = 0
+        # each stroke's end position and tool axis z_E there
+        self._ends = []
+        for p in self._planners:
+            pos, quat = p.end_pose
+            self._ends.append((np.asarray(pos, float), rotation_matrix(quat)[:, 2], quat))
 
     @property
     def n_strokes(self) -> int:
@@ -261,7 +284,7 @@ class StrokePlanner:
         ``done`` only at the last stroke's end.
         """
         out = self._planners[self.stroke].step(position, quaternion, dt)
-        while out.done and self.stroke < self.n_strokes - 1:
+        while self.stroke < self.n_strokes - 1 and self._stroke_ended(position, quaternion, out):
             self.stroke += 1
             out = self._planners[self.stroke].step(position, quaternion, dt)
         return PlannerStep(
@@ -270,9 +293,21 @@ class StrokePlanner:
             out.position,
             out.quaternion,
             float(self.model.bounds[self.stroke]) + out.demo_index,
-            out.done,
+            out.done and self.stroke == self.n_strokes - 1,
             stroke=self.stroke,
         )
+
+    def _stroke_ended(self, position: np.ndarray, quaternion: np.ndarray, out: PlannerStep) -> bool:
+        """Whether the current stroke is over (the switch rule of the module docstring)."""
+        end, axis, end_q = self._ends[self.stroke]
+        gap = np.asarray(position, float) - end
+        tangent = gap - float(gap @ axis) * axis
+        if math.sqrt(float(tangent @ tangent)) < self.switch_distance:
+            c = min(1.0, abs(float(np.dot(quaternion, end_q))))
+            if 2.0 * math.acos(c) < self._planners[self.stroke].done_angle:
+                return True
+        v = out.linear_velocity
+        return bool(out.done and math.sqrt(float(v @ v)) < REST_SPEED)
 
     @property
     def latent(self) -> dict[str, float]:

@@ -276,6 +276,11 @@ class StrokeConfig:
         Height of the tip above the surface at the start, m (start near it: a fall tunnels).
     edge_margin : float
         Smallest allowed distance of the stroke from the mold's edge, m.
+    turn_acceleration : float
+        The hand's largest sideways acceleration in a turn, m/s²: it slows to
+        ``sqrt(turn_acceleration · radius)`` in a turn of that radius, braking and
+        speeding up again at the same rate, as a person does at the reversals of a
+        back-and-forth stroke. 0 (default): the hand keeps its speed through turns.
     """
 
     waypoints: list[
@@ -296,6 +301,9 @@ class StrokeConfig:
     settle_time: Annotated[float, _SETTLE]
     start_height: Annotated[float, Range(0, 0.1, "m", "start near the surface: a fall tunnels")]
     edge_margin: Annotated[float, Range(0, 0.5, "m", "a margin inside a mold within reach")]
+    turn_acceleration: Annotated[
+        float, Range(0, 10, "m/s^2", "a hand's acceleration, about 1 g at most; 0: off")
+    ] = 0.0
 
     def __post_init__(self) -> None:
         if len(self.waypoints) < 2:

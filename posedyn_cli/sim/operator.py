@@ -180,6 +180,61 @@ def smooth_path(points: np.ndarray, spacing: float = 0.002, rounds: int = 4) -> 
     return np.column_stack([np.interp(si, s, p[:, i]) for i in range(p.shape[1])])
 
 
+def turn_speed_limit(
+    path_xy: np.ndarray, arc: np.ndarray, speed: float, acceleration: float
+) -> np.ndarray:
+    """The hand's speed limit along a path from its turns, m/s, one value per path point.
+
+    In a turn of radius r the hand moves at most ``sqrt(acceleration · r)`` (its sideways
+    acceleration stays below ``acceleration``), and it brakes into the turn and speeds up
+    out of it at ``acceleration`` along the path. The radius is measured over a 1 cm
+    window (the turning of the path across it), so the 2 mm resampling adds no noise.
+    A reversal on the spot reads as a turn of radius 5 mm / π, about 1.6 mm (9 mm/s at
+    0.05 m/s²), and the limit never drops below 10 % of ``speed``: a cusp is passed
+    slowly, not stopped at.
+
+    Parameters
+    ----------
+    path_xy : ndarray, shape (k, 2)
+        Evenly resampled path, m.
+    arc : ndarray, shape (k,)
+        Arc length at each point, m.
+    speed : float
+        The hand's mean speed, m/s (the limit is at most this).
+    acceleration : float
+        Largest acceleration, m/s², > 0.
+    """
+    k = len(path_xy)
+    limit = np.full(k, float(speed))
+    if k < 3:
+        return limit
+    step = float(arc[-1]) / (k - 1)
+    half = max(1, int(round(0.005 / step)))
+    idx = np.arange(k)
+    lo, hi = np.maximum(idx - half, 0), np.minimum(idx + half, k - 1)
+    inner = (idx - lo > 0) & (hi - idx > 0)
+    a = path_xy[idx] - path_xy[lo]
+    b = path_xy[hi] - path_xy[idx]
+    na, nb = np.linalg.norm(a, axis=1), np.linalg.norm(b, axis=1)
+    ok = inner & (na > 1e-12) & (nb > 1e-12)
+    cos = np.ones(k)
+    cos[ok] = np.einsum("ij,ij->i", a[ok], b[ok]) / (na[ok] * nb[ok])
+    # the chords before and after a point of a circle differ in direction by the arc
+    # angle between their middles: half the window's arc over the radius
+    turn = np.arccos(np.clip(cos, -1.0, 1.0))
+    half_window = 0.5 * (arc[hi] - arc[lo])
+    curvature = np.divide(turn, half_window, out=np.zeros(k), where=half_window > 0)
+    with np.errstate(divide="ignore"):
+        limit = np.minimum(limit, np.sqrt(acceleration / np.maximum(curvature, 1e-12)))
+    limit = np.maximum(limit, 0.1 * speed)
+    ds = np.diff(arc)
+    for i in range(1, k):  # speeding up out of a turn
+        limit[i] = min(limit[i], math.sqrt(limit[i - 1] ** 2 + 2 * acceleration * ds[i - 1]))
+    for i in range(k - 2, -1, -1):  # braking into it
+        limit[i] = min(limit[i], math.sqrt(limit[i + 1] ** 2 + 2 * acceleration * ds[i]))
+    return limit
+
+
 class StrokeScript:
     """Demonstration 1: move the tool tip along an xy path over the mold, pressing lightly.
 
@@ -203,6 +258,9 @@ class StrokeScript:
         Tremor and speed variation.
     rng : numpy Generator
         Seeded randomness for the variation.
+    turn_acceleration : float
+        Largest sideways acceleration in turns, m/s² (0: no slowing in turns); see
+        :func:`turn_speed_limit`.
     """
 
     def __init__(
@@ -216,6 +274,7 @@ class StrokeScript:
         t_start: float,
         config: OperatorConfig,
         rng: np.random.Generator,
+        turn_acceleration: float = 0.0,
     ) -> None:
         self.quaternion = np.asarray(quaternion, dtype=np.float64)
         self.press = float(press_force)
@@ -226,7 +285,15 @@ class StrokeScript:
         # time grid at 100 Hz: speed = mean · (1 + variation) with soft start and stop
         dt = 0.01
         ramp = min(0.6, 0.25 * length / speed)
-        n_max = int(np.ceil((length / speed + 4 * ramp) / dt)) + 2
+        limit = None
+        slow_time = 0.0
+        if turn_acceleration > 0:
+            limit = turn_speed_limit(path_xy, s, speed, turn_acceleration)
+            # the time the slowed parts add to the schedule (the grid must reach the end)
+            mid = 0.5 * (limit[1:] + limit[:-1])
+            slow_time = float(np.sum(seg / np.maximum(np.minimum(mid, 0.7 * speed), 1e-9)))
+            slow_time = max(0.0, slow_time - length / speed)
+        n_max = int(np.ceil((length / speed + 4 * ramp + 1.5 * slow_time) / dt)) + 2
         t_grid = np.arange(n_max) * dt
         var = 1.0 + smooth_noise(rng, t_grid, config.speed_variation, 0.25)[:, 0]
         wanted = speed * np.clip(var, 0.3, None) * np.clip(t_grid / ramp, 0, 1)
@@ -237,6 +304,8 @@ class StrokeScript:
             if left <= 1e-6:
                 break
             v = min(wanted[k], math.sqrt(2.0 * decel * left) + 0.02 * speed)
+            if limit is not None:
+                v = min(v, float(np.interp(arc_list[-1], s, limit)))
             arc_list.append(min(length, arc_list[-1] + v * dt))
         arc = np.array(arc_list)
         tt = t_grid[: len(arc)]

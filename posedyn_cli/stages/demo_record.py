@@ -237,6 +237,7 @@ def record_demo1(
         stroke.settle_time,
         s.operator,
         rng,
+        stroke.turn_acceleration,
     )
     cell.set_hand(Grip(s.operator, script))
     adm = Admittance6D(adm_p)

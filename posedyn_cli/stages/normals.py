@@ -5,7 +5,9 @@ For every demo-1 sample the stage finds the nearest point on the mold, the smoot
 and builds the reference orientation of the tool tip {E} in {B}:
 
 - z = −n: the tool axis points *into* the surface (the pressing direction, DESIGN §3);
-- y = the direction of motion projected on the tangent plane;
+- y = the direction of motion projected on the tangent plane (``[normals] heading =
+  "motion"``), or the demo's first direction of motion projected on each tangent plane
+  (``heading = "fixed"``: a tool that goes back and forth keeps its heading);
 - x = y × z, so that the frame is right-handed.
 
 Eqs. 4–5 as printed (``N_x = N_z × N_y0``, ``N_y = N_z × N_x``) give a right-handed frame
@@ -131,6 +133,8 @@ def compute_reference(
     direction, held = motion_directions(
         t, pos, normal, settings.min_speed, settings.smoothing, source
     )
+    if settings.heading == "fixed":
+        direction = fixed_heading(direction, normal, source)
     frames = frame_from_z_and_y_hint(-normal, direction)
     quats = make_continuous(quat_from_matrix(frames))
     df = pose_frame(
@@ -202,6 +206,43 @@ def motion_directions(
     return direction / norm[:, None], ~good
 
 
+def fixed_heading(
+    directions: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    source: str | Path | None = None,
+) -> NDArray[np.float64]:
+    """The first direction of motion carried to every tangent plane (``heading = "fixed"``).
+
+    Parameters
+    ----------
+    directions : ndarray, shape (N, 3)
+        Unit directions of motion on the tangent planes (:func:`motion_directions`).
+    normals : ndarray, shape (N, 3)
+        Unit surface normals in {B}.
+
+    Returns
+    -------
+    ndarray, shape (N, 3)
+        Unit vectors orthogonal to ``normals``: ``directions[0]`` less its component along
+        each normal, normalised.
+
+    Raises
+    ------
+    DataError
+        The surface turns so far that the first direction is normal to it somewhere.
+    """
+    heading = tangent_component(np.broadcast_to(directions[0], directions.shape), normals)
+    norm = np.linalg.norm(heading, axis=1)
+    if np.any(norm < 1e-6):
+        i = int(np.argmax(norm < 1e-6))
+        raise DataError(
+            f"row {i}: the demo's first direction of motion is normal to the surface here "
+            '([normals] heading = "fixed" needs a surface that turns by less than 90 degrees)',
+            source,
+        )
+    return np.asarray(heading / norm[:, None], dtype=np.float64)
+
+
 @writes_outputs("output")
 def run_normals(
     demo_path: str | Path,
@@ -212,6 +253,7 @@ def run_normals(
     max_distance: float | None = None,
     min_speed: float | None = None,
     smoothing: float | None = None,
+    heading: str | None = None,
 ) -> NormalsResult:
     """Read a demo and a mold, compute the reference and write it atomically.
 
@@ -242,7 +284,12 @@ def run_normals(
         position = tuple(float(v) for v in mold_position)  # type: ignore[assignment]
     if stl is None:
         raise ConfigError("no mold: give --mold STL or --pipeline with a [mold] table")
-    overrides = {"max_distance": max_distance, "min_speed": min_speed, "smoothing": smoothing}
+    overrides = {
+        "max_distance": max_distance,
+        "min_speed": min_speed,
+        "smoothing": smoothing,
+        "heading": heading,
+    }
     settings_table.update({k: v for k, v in overrides.items() if v is not None})
     try:
         settings = NormalsSettings(**settings_table)
@@ -277,8 +324,13 @@ def run_normals(
             "to 'position' in {B}",
         },
         "settings": asdict(settings),
-        "orientation": "z = -n (into the surface), y = motion direction on the tangent plane, "
-        "x = y x z; eqs. 4-5 as printed would give y against the motion",
+        "orientation": "z = -n (into the surface), y = "
+        + (
+            "motion direction on the tangent plane"
+            if settings.heading == "motion"
+            else "the demo's first motion direction on each tangent plane (heading fixed)"
+        )
+        + ", x = y x z; eqs. 4-5 as printed would give y against the motion",
         "stats": {
             "max_abs_distance": float(dist.max()),
             "median_abs_distance": float(np.median(dist)),

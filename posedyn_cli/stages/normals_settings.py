@@ -8,6 +8,9 @@ from typing import Annotated
 
 from posedyn_cli.ranges import Range
 
+#: The values of ``[normals] heading`` (:class:`NormalsSettings`).
+HEADINGS = ("motion", "fixed")
+
 
 @dataclass(frozen=True)
 class NormalsSettings:
@@ -23,6 +26,13 @@ class NormalsSettings:
     smoothing : float
         Length of the centred time window of the local quadratic fit that gives the
         direction of motion, s (0: only the neighbouring samples).
+    heading : {"motion", "fixed"}
+        Where the tool's y axis points on the tangent plane. ``"motion"`` (default): along
+        the direction of motion at each sample, so the tool turns with a curved stroke
+        (a layup roller following the path). ``"fixed"``: along the demo's first direction
+        of motion, carried to each sample's tangent plane, so the tool keeps its heading
+        when the motion reverses (back-and-forth wiping, a zig-zag or a raster, where
+        following the motion would turn the tool by 180 degrees at every reversal).
     """
 
     max_distance: Annotated[
@@ -32,6 +42,7 @@ class NormalsSettings:
     smoothing: Annotated[
         float, Range(0, 60, "s", "a window of seconds over a stroke, not minutes; 0: neighbours")
     ] = 0.15
+    heading: str = "motion"
 
     def __post_init__(self) -> None:
         for name in ("max_distance", "min_speed", "smoothing"):
@@ -40,3 +51,5 @@ class NormalsSettings:
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
         if self.max_distance <= 0:
             raise ValueError(f"max_distance must be > 0, got {self.max_distance!r}")
+        if self.heading not in HEADINGS:
+            raise ValueError(f"heading must be one of {', '.join(HEADINGS)}, got {self.heading!r}")

@@ -44,7 +44,9 @@ from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.learning.models import load_model_file, planner_from_model_file
 from posedyn_cli.learning.playback import OfflinePlanner
 from posedyn_cli.learning.refixture import MovedMoldPlanner
-from posedyn_cli.metrics import DemoPath, MetricSettings, compute_run_metrics
+from posedyn_cli.learning.stroke_ds import StrokeModel
+from posedyn_cli.learning.strokes import split_strokes
+from posedyn_cli.metrics import DemoPath, MetricSettings, StrokedPath, compute_run_metrics
 from posedyn_cli.outcome import decide_outcome
 from posedyn_cli.sim.arm_record import ArmRecorder
 from posedyn_cli.sim.config import CellConfig, OperatorConfig
@@ -341,6 +343,7 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
         ) from None
     operator_cfg = section(pipeline, "operator", OperatorConfig)
     metric_settings = section(pipeline, "metrics", MetricSettings, required=False)
+    bounds = task_strokes(planner, demo, metric_settings, request.demo)
     duration = float(demo.t[-1] - demo.t[0])
     varied, specs = _variations(request, settings, cell_cfg, duration)
     facts: dict[str, Any] = dict(varied)
@@ -468,8 +471,10 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     for name, values in recorder.columns().items():
         run_df[name] = values
     events = run_events(log, script.events(until=float(run_df["t"].iloc[-1])))
-    metrics = compute_run_metrics(run_df, events, demo, metric_settings)
-    metrics.update(operator_metrics(run_df, script, demo))
+    metrics = compute_run_metrics(run_df, events, demo, metric_settings, bounds)
+    metrics.update(operator_metrics(run_df, script, demo, bounds))
+    if bounds is not None:
+        facts["stroke_bounds"] = [int(b) for b in bounds]
     end_reason = log.events[-1].reason if log.events and log.final_subtask in TERMINAL else None
     outcome = decide_outcome(
         log.final_subtask.label,
@@ -520,8 +525,37 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     )
 
 
+def task_strokes(
+    planner: Planner,
+    demo: Trajectory,
+    settings: MetricSettings | None,
+    source: str | Path,
+) -> np.ndarray | None:
+    """The demo's stroke boundaries the run is measured by (None: one stroke).
+
+    A model of many strokes gives its own; otherwise ``[metrics] strokes = "auto"`` splits
+    the demo (:func:`~posedyn_cli.learning.strokes.split_strokes`, as ``fit --strokes auto``
+    does), so the DMP and the offline playback, which take the demo whole, are measured
+    by the same strokes as the DS.
+    """
+    inner = getattr(planner, "inner", planner)  # a MovedMoldPlanner's own planner
+    model = getattr(inner, "model", None)
+    if isinstance(model, StrokeModel):
+        return np.asarray(model.bounds, dtype=np.int64)
+    if settings is None or settings.strokes != "auto":
+        return None
+    try:
+        bounds = split_strokes(demo.t, demo.positions, demo.quaternions)
+    except ValueError as exc:
+        raise DataError(f'[metrics] strokes = "auto": {exc}', source) from None
+    return bounds if len(bounds) > 2 else None
+
+
 def operator_metrics(
-    run_df: pd.DataFrame, script: InteractionScript, demo: Trajectory
+    run_df: pd.DataFrame,
+    script: InteractionScript,
+    demo: Trajectory,
+    strokes: np.ndarray | None = None,
 ) -> dict[str, Any]:
     """Resume distances per *operator* interaction (the hand's grab and release).
 
@@ -534,11 +568,23 @@ def operator_metrics(
     that (the same sample if the tool is already back in contact); both projected on the
     demo path. ``resume_distance_m`` = arc at recontact − arc
     at release (positive forward along the demo; NaN if the run ended first).
+
+    With ``strokes`` (the demo's stroke boundaries, :class:`~posedyn_cli.metrics.StrokedPath`)
+    each point is projected on the stroke its planner is on, the release point on the
+    stroke the grab interrupted, and each interaction gives ``stroke_grab`` and
+    ``stroke_recontact``.
     """
     t = run_df["t"].to_numpy(float)
     sub = run_df["subtask"].to_numpy(np.int64)
     pos = run_df[["x", "y", "z"]].to_numpy(float)
-    arc = DemoPath.from_trajectory(demo).project(pos).arc
+    path = DemoPath.from_trajectory(demo)
+    stroked = stroke = None
+    if strokes is not None and len(strokes) > 2:
+        stroked = StrokedPath(path, strokes)
+        stroke = stroked.stroke_of(run_df["demo_index"].to_numpy(float))
+        arc = stroked.project(pos, stroke).arc
+    else:
+        arc = path.project(pos).arc
     execute = sub == int(Subtask.EXECUTE)
     in_contact = np.flatnonzero(execute)
     out = []
@@ -548,15 +594,21 @@ def operator_metrics(
         i_rel = min(int(np.searchsorted(t, g.t_release)), len(t) - 1)
         later = in_contact[in_contact >= i_rel] if g.t_release <= t[-1] else in_contact[:0]
         i_rec = int(later[0]) if later.size else -1
-        out.append(
-            {
-                "t_grab_s": g.t_grab,
-                "t_release_s": g.t_release,
-                "t_recontact_s": float(t[i_rec]) if i_rec >= 0 else math.nan,
-                "arc_release_m": float(arc[i_rel]) if g.t_release <= t[-1] else math.nan,
-                "arc_recontact_m": float(arc[i_rec]) if i_rec >= 0 else math.nan,
-            }
-        )
+        arc_release = float(arc[i_rel])
+        if stroked is not None and stroke is not None:
+            i_grab = min(int(np.searchsorted(t, g.t_grab)), len(t) - 1)
+            arc_release = float(stroked.project(pos[i_rel : i_rel + 1], stroke[[i_grab]]).arc[0])
+        row: dict[str, Any] = {
+            "t_grab_s": g.t_grab,
+            "t_release_s": g.t_release,
+            "t_recontact_s": float(t[i_rec]) if i_rec >= 0 else math.nan,
+            "arc_release_m": arc_release if g.t_release <= t[-1] else math.nan,
+            "arc_recontact_m": float(arc[i_rec]) if i_rec >= 0 else math.nan,
+        }
+        if stroke is not None:
+            row["stroke_grab"] = int(stroke[i_grab])
+            row["stroke_recontact"] = int(stroke[i_rec]) if i_rec >= 0 else -1
+        out.append(row)
         out[-1]["resume_distance_m"] = out[-1]["arc_recontact_m"] - out[-1]["arc_release_m"]
     finite = [abs(o["resume_distance_m"]) for o in out if math.isfinite(o["resume_distance_m"])]
     return {
@@ -572,7 +624,8 @@ def run_table(log: EpisodeLog, hand_wrench: np.ndarray) -> pd.DataFrame:
 
     Extra columns: ``op_fx … op_tz`` (operator wrench S_in − S_out, {B}, about the tip),
     ``hand_fx … hand_tz`` (the wrench the simulated hand applied, {B}, at the handle),
-    ``dvz`` (admittance-C correction speed along z_E, m/s), ``subtask_name``.
+    ``dvz`` (admittance-C correction speed along z_E, m/s), ``subtask_name``, and for a
+    planner of many strokes ``stroke`` (the stroke being run, 0 … S − 1).
     """
     a = log.arrays()
     cols: dict[str, np.ndarray] = {"t": a["t"].astype(float)}
@@ -606,11 +659,26 @@ def run_table(log: EpisodeLog, hand_wrench: np.ndarray) -> pd.DataFrame:
         cols[c] = hw[:, i]
     cols["dvz"] = a["correction_z"].astype(float)
     cols["subtask_name"] = np.array([Subtask(int(c)).label for c in codes], dtype=str)
+    stroke = np.asarray(a["stroke"], dtype=np.int64)
+    if stroke.size and stroke.max() >= 0:  # a planner of many strokes
+        cols["stroke"] = stroke
     return pd.DataFrame(cols)
 
 
+def stroke_events(log: EpisodeLog) -> list[Event]:
+    """A ``stroke`` event where the planner moved to another stroke (none for one stroke)."""
+    stroke = log.rows["stroke"]
+    t = log.rows["t"]
+    return [
+        Event(float(t[i]), "stroke", reason=f"stroke {stroke[i - 1]} -> {stroke[i]}")
+        for i in range(1, len(stroke))
+        if stroke[i] != stroke[i - 1] and stroke[i - 1] >= 0
+    ]
+
+
 def run_events(log: EpisodeLog, operator_events: list[Event]) -> pd.DataFrame:
-    """The ``events.parquet`` rows: subtask transitions, the end, the operator's actions."""
-    rows = [*log.events, *operator_events]
+    """The ``events.parquet`` rows: subtask transitions, the end, the operator's actions,
+    the planner's moves from one stroke to the next."""
+    rows = [*log.events, *operator_events, *stroke_events(log)]
     rows.sort(key=lambda r: r.t)
     return events_frame(rows)

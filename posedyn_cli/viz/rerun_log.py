@@ -24,7 +24,9 @@ Entities (all positions in {B} = ``world``, m; timeline ``sim_time``, a duration
   force and the error are left out (NaN) while the operator holds the arm, since no force
   is commanded then.
 - ``plots/subtask`` — the subtask code (1 reach, 2 execute, 3 interaction, 4 done) as a
-  step series: the subtask lane under the force plot.
+  step series: the subtask lane under the force plot; ``plots/subtask/stroke`` beside it,
+  the stroke index (0 … S − 1) of a run whose planner runs many strokes (its ``stroke``
+  column).
 - ``run/metrics`` — the run's metrics (``metrics.json``) as a Markdown document (if given).
 - ``plots/error/position_mm``, ``plots/error/orientation_deg`` — the pose errors against the
   demo path (:mod:`posedyn_cli.metrics`).
@@ -259,6 +261,17 @@ def write_run_rrd(
         rec.send_columns(
             "plots/subtask", [times], rr.Scalars.columns(scalars=sub.astype(np.float64))
         )
+        if "stroke" in run_df:
+            rec.log(
+                "plots/subtask/stroke",
+                rr.SeriesLines(names="stroke (0 ... S - 1)", colors=[(70, 130, 230)]),
+                static=True,
+            )
+            rec.send_columns(
+                "plots/subtask/stroke",
+                [times],
+                rr.Scalars.columns(scalars=run_df["stroke"].to_numpy(np.float64)),
+            )
         rec.send_columns(
             "world/contact_force",
             [times],
