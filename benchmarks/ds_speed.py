@@ -38,13 +38,13 @@ from movement_primitives.dmp import DMP, CartesianDMP  # noqa: E402
 
 from posedyn_cli.geometry.quaternion import quat_from_rotvec, quat_mul  # noqa: E402
 from posedyn_cli.learning.diffeo import FitSettings, fit_diffeomorphism  # noqa: E402
-from posedyn_cli.learning.diffeo_jit import warm_up  # noqa: E402
+from posedyn_cli.learning.ds_kernels import warm_up  # noqa: E402
 from posedyn_cli.learning.force_profile import ForceProfile  # noqa: E402
 from posedyn_cli.learning.pose_ds import PoseDSSettings, fit_pose_ds  # noqa: E402
 
 _JIT_SNIPPET = (
     "import time; t=time.perf_counter();"
-    "from posedyn_cli.learning.diffeo_jit import warm_up; i=time.perf_counter()-t;"
+    "from posedyn_cli.learning.ds_kernels import warm_up; i=time.perf_counter()-t;"
     "print(i, warm_up())"
 )
 

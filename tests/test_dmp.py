@@ -20,7 +20,6 @@ from posedyn_cli.io.model_file import ModelFile, load_model, save_model
 from posedyn_cli.io.trajectory import Trajectory, pose_frame
 from posedyn_cli.learning.dmp_fit import fit_dmp
 from posedyn_cli.learning.dmp_model import DmpFit, load_dmp
-from posedyn_cli.learning.dmp_planner import load_dmp_planner
 from posedyn_cli.learning.force_profile import ForceProfile
 from posedyn_cli.learning.models import load_model as load_model_any
 from posedyn_cli.learning.models import load_planner
@@ -109,7 +108,7 @@ def test_save_load_roundtrip_reproduces_identically(fit: DmpFit, tmp_path: Path)
     start_p = fit.demo_positions[0] + [0.01, -0.02, 0.005]
     start_q = quat_mul(quat_from_rotvec([0.1, 0.0, -0.2]), fit.demo_quaternions[0])
     a = fit.planner().rollout(start_p, start_q, times)
-    planner = load_dmp_planner(model)
+    planner = load_dmp(model).planner()
     b = planner.rollout(start_p, start_q, times)
     np.testing.assert_array_equal(a[0], b[0])
     np.testing.assert_array_equal(a[1], b[1])
@@ -183,7 +182,7 @@ def test_demo_without_wrench_has_no_desired_force(tmp_path: Path) -> None:
     fit = fit_dmp(synthetic_demo(n=101, wrench=False), variant="joint7", n_weights=10)
     assert fit.force is None
     model = load_model(fit.save(tmp_path / "m.npz", {}), [MODEL_KIND])
-    planner = load_dmp_planner(model)
+    planner = load_dmp(model).planner()
     with pytest.raises(DataError, match="no demo force"):
         planner.desired_force(3.0)
 

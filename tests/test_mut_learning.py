@@ -157,7 +157,7 @@ def test_forced_numba_cache_dir_is_made_and_set(tmp_path, monkeypatch) -> None:
 
 
 def test_warm_up_runs_the_kernels_and_times_them() -> None:
-    from posedyn_cli.learning.diffeo_jit import warm_up
+    from posedyn_cli.learning.ds_kernels import warm_up
 
     seconds = warm_up()
     assert isinstance(seconds, float) and 0.0 < seconds < 600.0
@@ -361,7 +361,7 @@ def _fake_kernel(tmp_path: Path, name: str, index: Path | None):
 def test_is_cached_compares_each_index_with_its_source(tmp_path, monkeypatch) -> None:
     import numba
 
-    from posedyn_cli.learning import diffeo_jit
+    from posedyn_cli.learning import diffeo_jit, ds_kernels
 
     monkeypatch.setattr(numba.config, "DISABLE_JIT", False)
     index = tmp_path / "k.nbi"
@@ -371,16 +371,16 @@ def test_is_cached_compares_each_index_with_its_source(tmp_path, monkeypatch) ->
     monkeypatch.setattr(diffeo_jit, "KERNELS", [kernel])
     os.utime(source, (1000.0, 1000.0))
     os.utime(index, (2000.0, 2000.0))
-    assert diffeo_jit.is_cached()
+    assert ds_kernels.is_cached()
     os.utime(index, (1000.0, 1000.0))  # as old as the source: still valid
-    assert diffeo_jit.is_cached()
+    assert ds_kernels.is_cached()
     os.utime(index, (999.0, 999.0))  # older than the source: stale
-    assert not diffeo_jit.is_cached()
+    assert not ds_kernels.is_cached()
     index.unlink()  # the index is gone
-    assert not diffeo_jit.is_cached()
+    assert not ds_kernels.is_cached()
     monkeypatch.setattr(diffeo_jit, "KERNELS", [other])
-    assert not diffeo_jit.is_cached()
-    assert diffeo_jit.is_cached(("kern",))  # only the named kernels are looked at
-    assert not diffeo_jit.is_cached(("other",))
+    assert not ds_kernels.is_cached()
+    assert ds_kernels.is_cached(("kern",))  # only the named kernels are looked at
+    assert not ds_kernels.is_cached(("other",))
     monkeypatch.setattr(numba.config, "DISABLE_JIT", True)
-    assert diffeo_jit.is_cached()
+    assert ds_kernels.is_cached()

@@ -24,7 +24,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from movement_primitives.dmp import DMP, CartesianDMP
@@ -33,16 +33,12 @@ from posedyn_cli.errors import DataError
 from posedyn_cli.interfaces.planner import MAX_STEPS
 from posedyn_cli.io.model_codecs import dmp_from_file, dmp_to_file, write_model_file
 from posedyn_cli.io.model_file import ModelFile
+from posedyn_cli.learning.dmp_planner import GOAL_TOLERANCE, DmpPlanner
 from posedyn_cli.learning.force_profile import ForceProfile
 from posedyn_cli.learning.model_checks import check_demo_times, check_dt, check_unit_quaternions
 from posedyn_cli.learning.settings import MAX_DMP_WEIGHTS
 
-if TYPE_CHECKING:
-    from posedyn_cli.learning.dmp_planner import DmpPlanner
-
 VARIANTS = ("joint7", "cartesian")
-#: Distance to the goal under which a finished rollout counts as done, m.
-GOAL_TOLERANCE = 0.003
 #: Most basis functions per dimension a DMP model may hold (``fit --dmp-weights``).
 MAX_WEIGHTS = MAX_DMP_WEIGHTS
 #: ``execution_time`` is the demo's duration (``fit_dmp``); a file's may differ from its
@@ -161,11 +157,20 @@ class DmpFit:
         dmp.configure(start_y=self.start_y.copy(), goal_y=self.goal_y.copy())
         return dmp
 
-    def planner(self, goal_tolerance: float = GOAL_TOLERANCE) -> DmpPlanner:
-        """A planner running this DMP (:class:`.dmp_planner.DmpPlanner`)."""
-        from posedyn_cli.learning.dmp_planner import DmpPlanner
-
-        return DmpPlanner(self, goal_tolerance=goal_tolerance)
+    def planner(
+        self,
+        goal_tolerance: float = GOAL_TOLERANCE,
+        max_linear_speed: float = math.inf,
+        max_angular_speed: float = math.inf,
+    ) -> DmpPlanner:
+        """A planner running this DMP (:class:`.dmp_planner.DmpPlanner`): ``done`` within
+        ``goal_tolerance`` (m) of the goal, the step's velocities capped (m/s, rad/s)."""
+        return DmpPlanner(
+            self,
+            goal_tolerance=goal_tolerance,
+            max_linear_speed=max_linear_speed,
+            max_angular_speed=max_angular_speed,
+        )
 
     def fields(self) -> dict[str, Any]:
         """The model as plain fields (see :func:`posedyn_cli.io.model_codecs.dmp_to_file`)."""

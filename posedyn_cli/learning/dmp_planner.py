@@ -32,6 +32,7 @@ variant is movement_primitives' own Euler integration on 1 ms sub-steps.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from movement_primitives.dmp import CartesianDMP
@@ -44,24 +45,13 @@ from posedyn_cli.geometry.quaternion import (
     rotvec_between,
 )
 from posedyn_cli.interfaces.planner import PlannerStep
-from posedyn_cli.io.model_file import ModelFile
-from posedyn_cli.learning.dmp_model import GOAL_TOLERANCE, DmpFit, load_dmp
 from posedyn_cli.learning.dmp_step import rk4_step
 
+if TYPE_CHECKING:
+    from posedyn_cli.learning.dmp_model import DmpFit
 
-def load_dmp_planner(
-    model_file: ModelFile,
-    goal_tolerance: float = GOAL_TOLERANCE,
-    max_linear_speed: float = math.inf,
-    max_angular_speed: float = math.inf,
-) -> DmpPlanner:
-    """A :class:`DmpPlanner` from a loaded ``model-dmp`` file (see :func:`load_dmp`)."""
-    return DmpPlanner(
-        load_dmp(model_file),
-        goal_tolerance=goal_tolerance,
-        max_linear_speed=max_linear_speed,
-        max_angular_speed=max_angular_speed,
-    )
+#: ``done`` needs the measured position this close to the DMP's goal, m.
+GOAL_TOLERANCE = 0.003
 
 
 class DmpPlanner:

@@ -79,10 +79,10 @@ def planner_from_model_file(
             return _ds_from_file(model, path).planner(**options)
         if model.kind == STROKES_KIND:
             return _strokes_from_file(model, path).planner(**options)
-        from posedyn_cli.learning.dmp_planner import load_dmp_planner
+        from posedyn_cli.learning.dmp_model import load_dmp
 
         try:
-            return load_dmp_planner(model, **options)
+            return load_dmp(model).planner(**options)
         except DataError as exc:
             if path is None or exc.path is not None:
                 raise

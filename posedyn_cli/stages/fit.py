@@ -20,7 +20,7 @@ from posedyn_cli import __version__
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import WRENCH_COLUMNS, Trajectory, read_trajectory
-from posedyn_cli.learning.diffeo_jit import warm_up
+from posedyn_cli.learning.ds_kernels import warm_up
 from posedyn_cli.learning.force_profile import demo_force_profile
 from posedyn_cli.learning.pose_ds import fit_pose_ds
 from posedyn_cli.learning.recording_kind import check_kind, classify_demo

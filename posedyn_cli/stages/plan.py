@@ -22,7 +22,8 @@ from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.interfaces.planner import MAX_STEPS, steps_for
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import pose_frame, write_trajectory
-from posedyn_cli.learning.diffeo_jit import cache_place, is_cached
+from posedyn_cli.learning.diffeo_jit import cache_place
+from posedyn_cli.learning.ds_kernels import is_cached
 from posedyn_cli.learning.models import load_model_meta, load_planner
 from posedyn_cli.learning.rollout import Perturbation, RolloutError, rollout
 from posedyn_cli.learning.settings import PLAN_RANGES
