@@ -119,7 +119,7 @@ $(BUILD)/demo2.parquet: $(BUILD)/reference.parquet $(PIPELINE)
 WARM := $(BUILD)/.numba-warm-$(CODE_HASH)
 $(WARM): | $(STAMP)
 	mkdir -p $(BUILD)
-	$(PY) -m posedyn_cli.learning.diffeo_jit
+	$(PY) -m posedyn_cli.learning.ds_kernels
 	touch $@
 
 warm: $(WARM) $(WARM_CELL)
