@@ -241,6 +241,8 @@ def staged_directory(
         Called with the filled directory just before it is renamed into place (e.g. to
         write its ownership marker, :func:`posedyn_cli.io.outputs.mark_output`).
 
+    Notes
+    -----
     An existing target directory is moved aside, the new one renamed into place and the
     old one removed; on failure the target is left as it was and the staging directory
     is removed.

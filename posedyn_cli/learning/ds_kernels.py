@@ -34,6 +34,8 @@ def is_cached(names: tuple[str, ...] | None = None) -> bool:
     names : tuple of str, optional
         Check only the kernels of these function names (e.g. ``("step_kernel",)``).
 
+    Notes
+    -----
     False means the next :func:`warm_up` compiles (seconds; see the module docstring).
     Under ``NUMBA_DISABLE_JIT=1`` nothing is compiled and this is True.
     """
