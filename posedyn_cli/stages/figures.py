@@ -38,7 +38,8 @@ from posedyn_cli.io.trajectory import (
     read_trajectory,
 )
 from posedyn_cli.metrics import DemoPath
-from posedyn_cli.stages.compare import METRICS, aggregate, expand_run_dirs
+from posedyn_cli.report.columns import METRICS
+from posedyn_cli.report.statistics import aggregate, expand_run_dirs
 from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 from posedyn_cli.viz import figures as vf
 from posedyn_cli.viz.rerun_log import load_mold_mesh
