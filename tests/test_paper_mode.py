@@ -15,6 +15,7 @@ from click.testing import CliRunner
 from run_dir_fakes import make_run_dir, run_frame, straight_demo
 from test_dmp import synthetic_demo
 
+from posedyn_cli import planners
 from posedyn_cli.cli import cli
 from posedyn_cli.config import load_pipeline
 from posedyn_cli.control.force_admittance import AdmittanceC, AdmittanceCParams
@@ -188,12 +189,14 @@ def test_dmp_interaction_gains_are_the_papers_in_both_pipelines() -> None:
         s = load_reproduce_settings(
             load_pipeline(REPO / "pipelines" / f"{name}.toml"), "interaction"
         )
-        assert s.interaction.admittance_for("dmp").mass == (0.4, 0.4, 0.4, 0.04, 0.04, 0.04)
-        assert s.interaction.admittance_for("ds").mass == (0.8, 0.8, 0.8, 0.1, 0.1, 0.1)
+        dmp = planners.get("dmp").own_interaction_gains
+        ds = planners.get("ds").own_interaction_gains
+        assert s.interaction.admittance_for(dmp).mass == (0.4, 0.4, 0.4, 0.04, 0.04, 0.04)
+        assert s.interaction.admittance_for(ds).mass == (0.8, 0.8, 0.8, 0.1, 0.1, 0.1)
         assert s.scenario.hold_times == "demo"
         # the second pull goes forward along the motion (+y tool): release ahead of the grab
         assert s.scenario.interactions[1].pull[1] > 0 > s.scenario.interactions[0].pull[1]
-    assert InteractionParams().admittance_for("dmp") == InteractionParams().admittance
+    assert InteractionParams().admittance_for(True) == InteractionParams().admittance
 
 
 def test_paper_pipeline_turns_every_switch_off_and_layup_every_switch_on() -> None:

@@ -6,7 +6,7 @@ import math
 
 import click
 
-from posedyn_cli.commands.options import accept_option, deferred, ranged
+from posedyn_cli.commands.options import PlannerChoice, accept_option, deferred, ranged
 from posedyn_cli.learning.settings import (
     DEFAULT_MAX_ANGULAR_SPEED,
     DEFAULT_MAX_LINEAR_SPEED,
@@ -35,24 +35,18 @@ def _counts(rng: Range) -> click.IntRange:
     return click.IntRange(int(rng.min), int(rng.max), min_open=rng.min_open, max_open=rng.max_open)
 
 
-#: Options that only one method uses (parameter names).
-_DS_ONLY = (
-    "n_maps",
-    "match_beta",
-    "rho_fraction",
-    "tolerance",
-    "beta",
-    "p_ratio",
-    "resume_gate",
-    "strokes",
-)
-_DMP_ONLY = ("dmp_variant", "dmp_weights")
+def _unused_options(method: str) -> tuple[str, ...]:
+    """The method-specific ``fit`` options (parameter names) another method takes."""
+    from posedyn_cli import planners
+
+    own = planners.get(method, "--method").fit_options
+    others = (planners.get(m).fit_options for m in planners.fitting_names())
+    return tuple(sorted({o for opts in others for o in opts} - set(own)))
 
 
 def _check_method_options(ctx: click.Context) -> None:
     """Refuse an option given on the command line that the chosen method does not use."""
-    unused = _DMP_ONLY if ctx.params["method"] == "ds" else _DS_ONLY
-    for name in unused:
+    for name in _unused_options(ctx.params["method"]):
         if ctx.get_parameter_source(name) == click.core.ParameterSource.COMMANDLINE:
             opt = {"n_maps": "maps"}.get(name, name).replace("_", "-")
             raise click.UsageError(
@@ -66,7 +60,7 @@ def _command_line(ctx: click.Context) -> str:
     Options left out take the settings' defaults; the model stores the settings in full.
     """
     parts = ["posedyn fit", str(ctx.params["demo"]), "-o", str(ctx.params["output"])]
-    unused = _DMP_ONLY if ctx.params["method"] == "ds" else _DS_ONLY
+    unused = _unused_options(ctx.params["method"])
     for name, value in ctx.params.items():
         if isinstance(value, bool):  # a flag: named only when given
             if value:
@@ -90,7 +84,7 @@ def _command_line(ctx: click.Context) -> str:
 )
 @click.option(
     "--method",
-    type=click.Choice(["ds", "dmp"]),
+    type=PlannerChoice(fitting=True),
     default="ds",
     help="Pose DS (diffeomorphic matching) or the DMP baseline.",
 )
@@ -222,7 +216,7 @@ def command(
         click.echo(res.recording)
     if res.warning is not None:
         click.echo(f"posedyn: warning: {res.warning}", err=True)
-    what = "matching" if res.method == "ds" else "reproduction"
+    what = res.error_kind
     extra = []
     if res.force_time:
         extra.append(f"force smoothing {res.force_time * 1e3:.1f} ms")
@@ -243,7 +237,7 @@ def command(
         click.echo(
             f"strokes: {res.details['n_strokes']} ({spans} s), maps: {res.details['n_maps']}"
         )
-    elif res.method == "ds":
+    elif "n_maps" in res.details:
         click.echo(
             f"maps: {res.details['n_maps']} (start/end residual "
             f"{res.details['start_error'] * 1e3:.2g}/{res.details['end_error'] * 1e3:.2g}"

@@ -249,3 +249,29 @@ def accept_option(what: str) -> Callable[[FC], FC]:
         help="Go on with a recording of this kind (press, free, payload) instead of "
         f"refusing it; {what} records it. Only a stroke along a surface goes on by default.",
     )
+
+
+class PlannerChoice(click.ParamType):
+    """A planner name of the registry (:mod:`posedyn_cli.planners`), read when the option is
+    parsed, so a planner registered by a library user is a choice too."""
+
+    name = "planner"
+
+    def __init__(self, fitting: bool = False) -> None:
+        self.fitting = fitting
+
+    def _names(self) -> tuple[str, ...]:
+        from posedyn_cli import planners
+
+        return planners.fitting_names() if self.fitting else planners.names()
+
+    def get_metavar(self, param: click.Parameter, ctx: click.Context | None = None) -> str:
+        """``[ds|dmp|offline]``, as click shows a Choice."""
+        return "[" + "|".join(self._names()) + "]"
+
+    def convert(self, value: Any, param: click.Parameter | None, ctx: click.Context | None) -> str:
+        """The name, or a usage error listing the registered ones."""
+        names = self._names()
+        if value not in names:
+            self.fail(f"{value!r} is not one of {', '.join(map(repr, names))}.", param, ctx)
+        return str(value)

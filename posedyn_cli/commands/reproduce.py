@@ -7,9 +7,8 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import MOLD_POSE, SEED, check_repeat_seeds, ranged
+from posedyn_cli.commands.options import MOLD_POSE, SEED, PlannerChoice, check_repeat_seeds, ranged
 from posedyn_cli.errors import SimulationError
-from posedyn_cli.learning.settings import PLANNERS
 from posedyn_cli.workspace import CONTROL_PERIOD
 
 _FILE = click.Path(dir_okay=False, path_type=Path)
@@ -42,7 +41,7 @@ MAX_JOBS = 256
 )
 @click.option(
     "--planner",
-    type=click.Choice(PLANNERS),
+    type=PlannerChoice(),
     required=True,
     help="ds: pose DS (time-invariant); dmp: DMP (time-driven); offline: the demo "
     "played back against time.",

@@ -7,9 +7,8 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import SEED, check_repeat_seeds, ranged
+from posedyn_cli.commands.options import SEED, PlannerChoice, check_repeat_seeds, ranged
 from posedyn_cli.errors import SimulationError
-from posedyn_cli.learning.settings import PLANNERS
 from posedyn_cli.workspace import CONTROL_PERIOD
 
 _FILE = click.Path(dir_okay=False, path_type=Path)
@@ -34,7 +33,7 @@ _FILE = click.Path(dir_okay=False, path_type=Path)
     required=True,
     help="Demo 2 Parquet: played back by --planner offline; the metrics' reference.",
 )
-@click.option("--planner", type=click.Choice(PLANNERS), required=True)
+@click.option("--planner", type=PlannerChoice(), required=True)
 @click.option("--scenario", required=True, help="Name of a [scenarios.NAME] table.")
 @click.option(
     "--grid",

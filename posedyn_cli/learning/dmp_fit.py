@@ -102,6 +102,7 @@ def fit_dmp(
     regularization: float | str = "auto",
     force_lam: float | None = None,
     path: str | Path | None = None,
+    settings: DmpSettings | None = None,
 ) -> DmpFit:
     """Fit a DMP to a pose demonstration.
 
@@ -126,6 +127,10 @@ def fit_dmp(
         Smoothing parameter of the demo force's spline (``None``: by GCV), as for the DS.
     path : path-like, optional
         The demo's file, named in error messages.
+    settings : DmpSettings, optional
+        The variant, basis count and force smoothing as one object (the library's and
+        the planner registry's form); when given, it replaces ``variant``, ``n_weights``
+        and ``force_lam``.
 
     Returns
     -------
@@ -140,6 +145,8 @@ def fit_dmp(
     DataError
         For a demo under 10 samples or one that does not move.
     """
+    if settings is not None:
+        variant, n_weights, force_lam = settings.variant, settings.n_weights, settings.force_lam
     check_variant(variant)
     if int(n_weights) != n_weights or n_weights < 2:
         raise ValueError(f"DMP n_weights must be an integer ≥ 2, got {n_weights!r}")

@@ -155,6 +155,24 @@ def load_model_meta(path: str | Path) -> dict[str, Any]:
     }
 
 
+def model_from_file(
+    model: ModelFile, path: str | Path | None = None
+) -> PoseDSModel | StrokeModel | DmpFit:
+    """The fitted model of an already loaded model file (see :func:`load_model`)."""
+    if model.kind == pose_ds.MODEL_KIND:
+        return _ds_from_file(model, path)
+    if model.kind == STROKES_KIND:
+        return _strokes_from_file(model, path)
+    from posedyn_cli.learning.dmp_model import load_dmp
+
+    try:
+        return load_dmp(model)
+    except DataError as exc:
+        if path is None or exc.path is not None:
+            raise
+        raise DataError(str(exc), path) from None
+
+
 def load_model(path: str | Path) -> PoseDSModel | StrokeModel | DmpFit:
     """Load a model file as the fitted model itself (not its planner).
 
@@ -174,16 +192,4 @@ def load_model(path: str | Path) -> PoseDSModel | StrokeModel | DmpFit:
     DataError
         Missing file, not a model, another kind or version, malformed content.
     """
-    model = _load(path)
-    if model.kind == pose_ds.MODEL_KIND:
-        return _ds_from_file(model, path)
-    if model.kind == STROKES_KIND:
-        return _strokes_from_file(model, path)
-    from posedyn_cli.learning.dmp_model import load_dmp
-
-    try:
-        return load_dmp(model)
-    except DataError as exc:
-        if exc.path is not None:
-            raise
-        raise DataError(str(exc), path) from None
+    return model_from_file(_load(path), path)

@@ -42,7 +42,6 @@ __all__ = [
     "MAX_DMP_WEIGHTS",
     "MAX_MAPS",
     "PINNING_MAPS",
-    "PLANNERS",
     "PLAN_RANGES",
     "DmpSettings",
     "FitSettings",
@@ -62,8 +61,6 @@ DONE_TOLERANCE = 0.003
 DONE_ANGLE = math.radians(1.0)
 #: Default resume gate d0, m, of σ = 1/(1 + (d/d0)⁴) (docs/decisions.md, "resume gate").
 DEFAULT_RESUME_GATE = 0.004
-#: The planners ``reproduce`` runs: the pose DS, the DMP baseline, the offline playback.
-PLANNERS = ("ds", "dmp", "offline")
 #: The DMP variants: the paper's seven independent DMPs, or Ude's quaternion DMP.
 DMP_VARIANTS = ("joint7", "cartesian")
 
@@ -235,6 +232,8 @@ class DmpSettings:
         quaternion DMP.
     n_weights : int
         Basis functions per dimension (the paper uses 50).
+    force_lam : float or None
+        Smoothing parameter of the demo force's spline (None: by GCV), as for the DS.
     """
 
     variant: str = "joint7"
@@ -248,6 +247,7 @@ class DmpSettings:
             integer=True,
         ),
     ] = 50
+    force_lam: Annotated[float | None, FORCE_LAM_RANGE] = None
 
     def __post_init__(self) -> None:
         if self.variant not in DMP_VARIANTS:

@@ -7,8 +7,6 @@ force the model stores smoothed for the desired-force lookup of eq. 13.
 
 from __future__ import annotations
 
-import dataclasses
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,20 +14,16 @@ from typing import Any
 
 import numpy as np
 
-from posedyn_cli import __version__
+from posedyn_cli import __version__, planners
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import WRENCH_COLUMNS, Trajectory, read_trajectory
-from posedyn_cli.learning.ds_kernels import warm_up
-from posedyn_cli.learning.force_profile import demo_force_profile
-from posedyn_cli.learning.pose_ds import fit_pose_ds
 from posedyn_cli.learning.recording_kind import check_kind, classify_demo
 from posedyn_cli.learning.settings import (
     DEMO_DURATION_RANGE,
     MAX_DEMO_SAMPLES,
     MIN_DEMO_SAMPLES,
     DmpSettings,
-    FitSettings,
     PoseDSSettings,
 )
 from posedyn_cli.stages.demo_checks import check_demo_motion
@@ -40,7 +34,6 @@ __all__ = ["FitResult", "ds_settings", "dmp_settings", "run_fit"]
 MIN_SAMPLES = MIN_DEMO_SAMPLES
 #: A demo (for the DS) must end at least this far from where it starts, m.
 MIN_START_END = 1e-3
-METHODS = ("ds", "dmp")
 
 
 @dataclass(frozen=True)
@@ -89,10 +82,14 @@ class FitResult:
     recording: str | None = None
     #: One line when one pose DS cannot follow the demo (``--strokes`` not given).
     warning: str | None = None
+    #: What the errors measure: ``"matching"`` (the DS's map) or ``"reproduction"`` (a
+    #: rollout: the DMP's).
+    error_kind: str = "matching"
 
 
-def check_demo(demo: Trajectory, path: Path, method: str) -> None:
-    """Reject demos the method cannot learn (raises DataError naming the file)."""
+def check_demo(demo: Trajectory, path: Path, distinct_end: bool) -> None:
+    """Reject demos the method cannot learn (raises DataError naming the file);
+    ``distinct_end``: the method needs the demo to end away from its start (the DS)."""
     if len(demo) > MAX_DEMO_SAMPLES:
         raise DataError(
             f"has {len(demo):,} rows, fit takes at most {MAX_DEMO_SAMPLES:,} demo samples "
@@ -106,7 +103,7 @@ def check_demo(demo: Trajectory, path: Path, method: str) -> None:
     check_demo_motion(demo, path)
     p = demo.positions
     gap = float(np.linalg.norm(p[-1] - p[0]))
-    if method == "ds" and gap < MIN_START_END:
+    if distinct_end and gap < MIN_START_END:
         raise DataError(
             f"demo ends where it starts ({gap * 1e3:.3g} mm apart): the pose DS needs the end "
             f"point at least {MIN_START_END * 1e3:g} mm from the start",
@@ -114,40 +111,18 @@ def check_demo(demo: Trajectory, path: Path, method: str) -> None:
         )
 
 
-def _given(**values: Any) -> dict[str, Any]:
-    """The values that were given (not None): the rest take the dataclasses' defaults."""
-    return {k: v for k, v in values.items() if v is not None}
-
-
-def ds_settings(
-    n_maps: int | None = None,
-    match_beta: float | None = None,
-    rho_fraction: float | None = None,
-    tolerance: float | None = None,
-    beta: float | None = None,
-    p_ratio: float | None = None,
-    force_lam: float | None = None,
-    resume_gate: float | None = None,
-) -> PoseDSSettings:
-    """:class:`PoseDSSettings` from the given options (None: the default; ConfigError if bad)."""
-    try:
-        matching = FitSettings(
-            **_given(n_maps=n_maps, beta=match_beta, rho_fraction=rho_fraction, tolerance=tolerance)
-        )
-        return PoseDSSettings(
-            matching=matching,
-            **_given(beta=beta, p_ratio=p_ratio, force_lam=force_lam, resume_gate=resume_gate),
-        )
-    except ValueError as exc:
-        raise ConfigError(f"fit settings: {exc}") from None
+def ds_settings(**options: Any) -> PoseDSSettings:
+    """:class:`PoseDSSettings` from ``fit``'s options (None: the default; ConfigError if bad)."""
+    settings: PoseDSSettings = planners.get("ds").fit_settings(**options)
+    return settings
 
 
 def dmp_settings(variant: str | None = None, n_weights: int | None = None) -> DmpSettings:
     """:class:`DmpSettings` from the given options (None: the default; ConfigError if bad)."""
-    try:
-        return DmpSettings(**_given(variant=variant, n_weights=n_weights))
-    except ValueError as exc:
-        raise ConfigError(f"fit settings: {exc}") from None
+    settings: DmpSettings = planners.get("dmp").fit_settings(
+        dmp_variant=variant, dmp_weights=n_weights
+    )
+    return settings
 
 
 @writes_outputs("out_path")
@@ -222,11 +197,15 @@ def run_fit(
     ConfigError
         Bad settings.
     """
-    if method not in METHODS:
-        raise ConfigError(f"option --method: {method!r}, expected one of {', '.join(METHODS)}")
+    methods = planners.fitting_names()
+    if method not in methods:
+        raise ConfigError(f"option --method: {method!r}, expected one of {', '.join(methods)}")
+    fitter = planners.get(method)
+    if strokes is not None and "strokes" not in fitter.fit_options:
+        raise ConfigError(f"option --strokes does not apply to --method {method}")
     demo_path = Path(demo_path)
     demo = read_trajectory(demo_path, kinds=("demo", "trajectory"), min_rows=MIN_SAMPLES)
-    check_demo(demo, demo_path, method if strokes is None else "strokes")
+    check_demo(demo, demo_path, fitter.distinct_end and strokes is None)
     if not demo.has_wrench and not no_force:
         raise DataError(
             f"no wrench columns ({', '.join(WRENCH_COLUMNS)}): the contact task needs demo 2's "
@@ -257,22 +236,26 @@ def run_fit(
     recording = None
     if kind is not None:
         recording = kind.line() + (f"; accepted with --accept {kind.kind}" if accepted else "")
-    if method == "dmp":
-        res = _fit_dmp(
-            demo, demo_path, Path(out_path), dmp_settings(dmp_variant, dmp_weights), force_lam, meta
-        )
-        return dataclasses.replace(res, recording=recording)
-    settings = ds_settings(
-        n_maps, match_beta, rho_fraction, tolerance, beta, p_ratio, force_lam, resume_gate
+    settings = fitter.fit_settings(
+        n_maps=n_maps,
+        match_beta=match_beta,
+        rho_fraction=rho_fraction,
+        tolerance=tolerance,
+        beta=beta,
+        p_ratio=p_ratio,
+        force_lam=force_lam,
+        resume_gate=resume_gate,
+        dmp_variant=dmp_variant,
+        dmp_weights=dmp_weights,
     )
-    jit_time = warm_up(announce)
+    jit_time = fitter.prepare(announce)
     if strokes is not None:
         from posedyn_cli.stages.fit_strokes import run_fit_strokes
 
         r = run_fit_strokes(demo, demo_path, out_path, strokes, settings, force_lam, meta)
         return FitResult(
             path=r["path"],
-            method="ds",
+            method=fitter.name,
             fit_time=r["fit_time"],
             force_time=r["force_time"],
             position_error=r["position_rms"],
@@ -283,67 +266,25 @@ def run_fit(
             jit_time=jit_time,
             details=r,
             recording=recording,
+            error_kind=fitter.error_kind,
         )
-    from posedyn_cli.stages.fit_strokes import stroke_warning
-
-    warning = stroke_warning(demo)
-    model = fit_pose_ds(demo.t, demo.positions, demo.quaternions, None, settings)
-    tic = time.perf_counter()
-    model.force = demo_force_profile(demo, lam=force_lam, path=demo_path)
-    force_time = time.perf_counter() - tic if model.force is not None else 0.0
-    model.stats["force_fit_time"] = force_time
-    path = model.save(out_path, meta)
-    s = model.stats
+    warning = fitter.warning(demo)
+    model = fitter.fit(demo, settings, demo_path)
+    path = model.save(out_path, {**meta, "method": fitter.name})
+    s = dict(model.stats)
     return FitResult(
         path=Path(path),
-        method="ds",
+        method=fitter.name,
         fit_time=float(s["fit_time"]),
-        force_time=force_time,
+        force_time=float(s.get("force_fit_time", 0.0)),
         position_error=float(s["position_rms"]),
         position_max=float(s["position_max"]),
         orientation_error=float(s["orientation_rms"]),
         orientation_max=float(s["orientation_max"]),
         n_samples=len(demo),
         jit_time=jit_time,
-        details=dict(s),
+        details=s,
         recording=recording,
         warning=warning,
-    )
-
-
-def _fit_dmp(
-    demo: Trajectory,
-    demo_path: Path,
-    out_path: Path,
-    settings: DmpSettings,
-    force_lam: float | None,
-    meta: dict[str, Any],
-) -> FitResult:
-    from posedyn_cli.learning.dmp_fit import fit_dmp
-
-    try:
-        fit = fit_dmp(
-            demo,
-            variant=settings.variant,
-            n_weights=settings.n_weights,
-            force_lam=force_lam,
-            path=demo_path,
-        )
-    except ValueError as exc:
-        raise ConfigError(f"fit --method dmp (--dmp-variant/--dmp-weights): {exc}") from None
-    path = fit.save(out_path, {**meta, "method": "dmp"})
-    s = dict(fit.stats)
-    # the DMP's errors are those of its rollout at the demo times (see learning/dmp_fit.py)
-    return FitResult(
-        path=Path(path),
-        method="dmp",
-        fit_time=float(s["fit_time"]),
-        force_time=0.0,
-        position_error=float(s["position_rms"]),
-        position_max=float(s["position_max"]),
-        orientation_error=float(s["orientation_rms"]),
-        orientation_max=float(s["orientation_max"]),
-        n_samples=len(demo),
-        jit_time=0.0,
-        details=s,
+        error_kind=fitter.error_kind,
     )

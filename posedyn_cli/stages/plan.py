@@ -18,12 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
+from posedyn_cli import planners
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.interfaces.planner import MAX_STEPS, steps_for
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import pose_frame, write_trajectory
-from posedyn_cli.learning.diffeo_jit import cache_place
-from posedyn_cli.learning.ds_kernels import is_cached
 from posedyn_cli.learning.models import load_model_meta, load_planner
 from posedyn_cli.learning.rollout import Perturbation, RolloutError, rollout
 from posedyn_cli.learning.settings import PLAN_RANGES
@@ -167,7 +166,7 @@ def run_plan(
             raise ConfigError(
                 f"option --resume-gate: must be a finite distance >= 0 m, got {resume_gate}"
             )
-        if meta.get("method") != "ds":
+        if "resume_gate" not in planners.for_model_kind(meta["kind"]).fit_options:
             raise ConfigError("option --resume-gate: only a model-ds has a resume gate")
         options["resume_gate"] = resume_gate
     if dt is None:
@@ -191,12 +190,9 @@ def run_plan(
             f"{n_steps:,} steps, above the limit of {MAX_STEPS:,}: raise --dt or lower "
             f"--max-time"
         )
-    if (
-        announce is not None
-        and planner.name == "ds"
-        and not is_cached(("step_kernel", "planner_step"))
-    ):
-        announce(f"compiling the DS step with numba (once, then cached {cache_place()}) ...")
+    note = planners.for_model_kind(meta["kind"]).step_compile_note()
+    if announce is not None and note is not None:
+        announce(note)
     try:
         # the first (untimed) step compiles or loads the planner's kernels
         ro = rollout(planner, sp, sq, dt, perturbations, max_time, warm_up=True)

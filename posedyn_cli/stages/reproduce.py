@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from posedyn_cli import planners
 from posedyn_cli.config import section
 from posedyn_cli.errors import ConfigError
 from posedyn_cli.geometry.mold import MoldConfig
@@ -45,7 +46,6 @@ from posedyn_cli.io.outputs import check_output_run_dir, holds_aborted_run, writ
 from posedyn_cli.io.provenance import environment, package_sha256
 from posedyn_cli.io.run_dir import RunInfo, file_sha256, write_run_dir
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
-from posedyn_cli.learning.settings import PLANNERS
 from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 from posedyn_cli.stages.refixture import (
     MoldPose,
@@ -104,10 +104,7 @@ class ReproduceResult:
 
 def check_request(request: RunRequest) -> None:
     """Refuse an unknown planner or a control period that is not > 0 (ConfigError)."""
-    if request.planner not in PLANNERS:
-        raise ConfigError(
-            f"--planner must be one of {', '.join(PLANNERS)}, got {request.planner!r}"
-        )
+    planners.get(request.planner)
     if request.control_period is not None and not request.control_period > 0:
         raise ConfigError(f"--control-period must be > 0 s, got {request.control_period}")
 

@@ -213,7 +213,7 @@ class InteractionParams:
 
     def __post_init__(self) -> None:
         AdmittanceParams(self.mass, self.damping)
-        self.admittance_for("dmp")
+        self.admittance_for(own_gains=True)
         if not (0 <= self.deadband_force < math.inf and 0 <= self.deadband_torque < math.inf):
             raise ValueError("deadband_force and deadband_torque must be finite and >= 0")
 
@@ -222,9 +222,12 @@ class InteractionParams:
         """As controller-A parameters."""
         return AdmittanceParams(self.mass, self.damping)
 
-    def admittance_for(self, planner: str) -> AdmittanceParams:
-        """Controller-A parameters for a planner kind (``"dmp"`` may have its own)."""
-        if planner != "dmp":
+    def admittance_for(self, own_gains: bool) -> AdmittanceParams:
+        """Controller-A parameters of a planner's runs: ``dmp_mass``/``dmp_damping`` (where
+        given) for a planner with its own interaction gains
+        (:attr:`~posedyn_cli.planners.method.PlannerMethod.own_interaction_gains`, the
+        DMP's), ``mass``/``damping`` otherwise."""
+        if not own_gains:
             return self.admittance
         return AdmittanceParams(
             self.mass if self.dmp_mass is None else self.dmp_mass,

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from posedyn_cli import planners
 from posedyn_cli.config import section
 from posedyn_cli.control.episode import EpisodeControllers, EpisodeLog, run_episode
 from posedyn_cli.control.motion import (
@@ -41,13 +42,13 @@ from posedyn_cli.interfaces.robot import RobotState
 from posedyn_cli.interfaces.subtask import SUBTASK_NAMES, Subtask
 from posedyn_cli.io.run_dir import events_frame
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
-from posedyn_cli.learning.models import load_model_file, planner_from_model_file
-from posedyn_cli.learning.playback import OfflinePlanner
+from posedyn_cli.learning.models import load_model_file
 from posedyn_cli.learning.refixture import MovedMoldPlanner
 from posedyn_cli.learning.stroke_ds import StrokeModel
 from posedyn_cli.learning.strokes import split_strokes
 from posedyn_cli.metrics import DemoPath, MetricSettings, StrokedPath, compute_run_metrics
 from posedyn_cli.outcome import decide_outcome
+from posedyn_cli.planners import RunOptions
 from posedyn_cli.sim.arm_record import ArmRecorder
 from posedyn_cli.sim.config import CellConfig, OperatorConfig
 from posedyn_cli.sim.setup import cell_for_run, realism_from_pipeline
@@ -56,15 +57,12 @@ from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 from posedyn_cli.stages.refixture import MoldPose, mold_move, mold_pose_facts, moved_demo
 from posedyn_cli.stages.reproduce_config import (
     InteractionSpec,
+    ReproduceConfig,
     ReproduceSettings,
     ScenarioConfig,
     load_reproduce_settings,
 )
 from posedyn_cli.stages.reproduce_hand import InteractionScript, make_hand
-
-#: The model kinds each planner runs: the DS planner runs one pose DS or a sequence of them
-#: (``fit --strokes``: one DS per stroke, each converging to the next stroke's start).
-_MODEL_KIND = {"ds": ("model-ds", "model-strokes"), "dmp": ("model-dmp",)}
 
 
 @dataclass(frozen=True)
@@ -118,60 +116,59 @@ class RunOutcome:
     extra: dict[str, Any]
 
 
+def run_options(cfg: ReproduceConfig) -> RunOptions:
+    """The planner options of a run's ``[reproduce]`` table (the speed caps lifted when
+    ``planner_speed_caps`` is false)."""
+    on = cfg.planner_speed_caps
+    return RunOptions(
+        max_linear_speed=cfg.planner_max_linear_speed if on else math.inf,
+        max_angular_speed=cfg.planner_max_angular_speed if on else math.inf,
+        resume_gate=cfg.resume_gate,
+        max_rate=cfg.planner_max_rate or None,
+        offline_playback=cfg.offline_playback,
+        offline_feedback_gain=cfg.offline_feedback_gain,
+    )
+
+
 def load_run_planner(
     request: RunRequest, demo: Trajectory, settings: ReproduceSettings
 ) -> tuple[Planner, str]:
-    """Build the planner of the request; returns it and its run name.
+    """Build the planner of the request through the registry; returns it and its run name.
 
     Raises
     ------
     ConfigError
-        ``--planner ds|dmp`` without a model, or with a model of the other kind.
+        An unknown planner; a planner that runs model files without ``--model``, or with
+        a model of another kind.
     DataError
-        The model file cannot be used.
+        The model file (or, for the offline playback, the demo) cannot be used.
     """
-    cfg = settings.reproduce
-    caps = (
-        {
-            "max_linear_speed": cfg.planner_max_linear_speed,
-            "max_angular_speed": cfg.planner_max_angular_speed,
-        }
-        if cfg.planner_speed_caps
-        else {"max_linear_speed": math.inf, "max_angular_speed": math.inf}
-    )
-    if request.planner == "offline":
-        if not demo.has_wrench:
-            raise DataError(
-                "offline playback needs the demo's wrench columns (fx..tz)", request.demo
+    method = planners.get(request.planner)
+    model = None
+    if method.model_kinds:
+        if request.model is None:
+            raise ConfigError(f"--planner {request.planner} needs --model")
+        model_file = load_model_file(request.model)
+        if model_file.kind not in method.model_kinds:
+            raise ConfigError(
+                f"--planner {request.planner} needs a {' or '.join(method.model_kinds)} "
+                f"file, --model {request.model} is a {model_file.kind} (fit it with "
+                f"--method {request.planner})"
             )
-        return OfflinePlanner.from_demo(
-            demo, mode=cfg.offline_playback, feedback_gain=cfg.offline_feedback_gain, **caps
-        ), "offline"
-    if request.model is None:
-        raise ConfigError(f"--planner {request.planner} needs --model")
-    model = load_model_file(request.model)
-    wanted = _MODEL_KIND[request.planner]
-    if model.kind not in wanted:
-        raise ConfigError(
-            f"--planner {request.planner} needs a {' or '.join(wanted)} file, --model "
-            f"{request.model} is a {model.kind} (fit it with --method {request.planner})"
-        )
-    if request.planner == "ds":
-        gate = {} if cfg.resume_gate is None else {"resume_gate": cfg.resume_gate}
-        rate = {"max_rate": cfg.planner_max_rate} if cfg.planner_max_rate else {}
-        planner = planner_from_model_file(model, request.model, **caps, **gate, **rate)
-    else:
-        planner = planner_from_model_file(model, request.model, **caps)
+        model = method.load(model_file, request.model)
+    try:
+        planner = method.planner(model, demo, run_options(settings.reproduce))
+    except DataError as exc:
+        if exc.path is not None:
+            raise
+        raise DataError(str(exc), request.model if model is not None else request.demo) from None
     if not planner.has_force:
         raise DataError(
             "the model holds no demonstrated force (eq. 13 needs one): fit it "
             "from demo 2, whose fx..tz are the contact wrench in {E}",
             request.model,
         )
-    if request.planner == "ds":
-        return planner, "ds"
-    variant = str(getattr(getattr(planner, "fit", None), "variant", "joint7"))
-    return planner, "dmp" if variant == "joint7" else f"dmp-{variant}"
+    return planner, method.run_name(model)
 
 
 #: Longest guarded move of the touch-off, m (backed off half of it from the first pose).
@@ -436,7 +433,9 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     controllers = EpisodeControllers(
         ContactMotion.from_params(settings.admittance_c, limits, normal_axis=normal),
         InteractionMotion.from_params(
-            settings.interaction.admittance_for(request.planner),
+            settings.interaction.admittance_for(
+                planners.get(request.planner).own_interaction_gains
+            ),
             limits,
             normal_axis=normal,
             deadband=(settings.interaction.deadband_force, settings.interaction.deadband_torque),
