@@ -12,6 +12,8 @@
 #               versions pyproject.toml and requirements/pins.in allow
 #   make test-latest  the suite and both golden checks in a scratch venv of the newest
 #               allowed versions (build/latest), then the drift table against the lock
+#   make docs   the documentation site (mkdocs.yml, docs/) in build/site, strict: a broken
+#               link or API reference fails; make test runs it last
 #   make mutate mutation testing of the core modules (mutmut, group by group, fast unit
 #               tests only; build/mutate/), then print the score per module
 # Stage targets depend on their input files and on the code that makes them, so a second
@@ -45,7 +47,7 @@ export OMP_NUM_THREADS := 1
 
 .PHONY: demo paper test test-fast lint typecheck warm known-mutants mutate venv mold plans \
         runs golden-check golden-compare golden-update paper-golden-update golden-write clean \
-        realistic zigzag wiping lock test-latest
+        realistic zigzag wiping lock test-latest docs
 
 # The code that makes the artefacts: a content hash of the package sources and of
 # pyproject.toml names a stamp file in $(BUILD), and the first stage depends on it (the
@@ -204,6 +206,7 @@ test: $(STAMP)
 	  tests/test_ds_step.py tests/test_diffeo_jit.py tests/test_fast_paths.py \
 	  tests/test_cell_jit.py tests/test_control_kernels.py
 	$(MAKE) --no-print-directory golden-check
+	$(MAKE) --no-print-directory docs
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check posedyn_cli tests benchmarks datasets scripts
@@ -303,6 +306,23 @@ $(STROKE_TASKS): $(STAMP)
 	  SCENARIOS="nominal interaction" DS_FIT_ARGS="--strokes auto" \
 	  plans build/$@/comparison.md
 	@cat build/$@/comparison.md
+
+# ---------------------------------------------------------------- documentation site
+# mkdocs.yml over docs/ into build/site; --strict makes a broken link, anchor or API
+# reference an error. The toolchain has its own hashed lock (requirements/docs-lock.txt,
+# from requirements/docs.in) and its own venv, made once (the stamp); mkdocstrings reads
+# the package's sources statically, so the docs venv holds none of posedyn's dependencies.
+DOCS_VENV  := build/docs-venv
+DOCS_LOCK  := requirements/docs-lock.txt
+DOCS_STAMP := $(DOCS_VENV)/.installed
+
+$(DOCS_STAMP): $(DOCS_LOCK)
+	$(PYTHON) -m venv --clear $(DOCS_VENV)
+	$(DOCS_VENV)/bin/pip install --quiet --no-deps --require-hashes -r $(DOCS_LOCK)
+	touch $@
+
+docs: $(DOCS_STAMP)
+	$(DOCS_VENV)/bin/mkdocs build --strict -d build/site
 
 # ---------------------------------------------------------------- mutation testing
 # MUTATE_GROUPS: a subset of [tool.posedyn-mutate.groups] (default all); MUTATE_ARGS=--keep

@@ -1,10 +1,13 @@
 """Print the golden tolerances (metric, mean, sd, tolerance) as a Markdown table.
 
-The table in README.md between the ``golden-table`` markers is this script's output:
-``--update-readme`` rewrites it, ``--check-readme`` exits 1 when it differs (a test runs
-that, so the README cannot drift from ``datasets/golden/metrics.toml``).
+The table in docs/checks.md ("The golden tolerances") between the ``golden-table`` markers
+is this script's output: ``--update [PAGE]`` rewrites it, ``--check [PAGE]`` exits 1 when it
+differs (tests/test_readme_tables.py runs that, so the page cannot drift from
+``datasets/golden/metrics.toml``). PAGE defaults to docs/checks.md; ``--update-readme`` and
+``--check-readme`` are the older names of the same options (the table left README.md for
+docs/checks.md).
 
-Run: ``.venv/bin/python scripts/golden_table.py [--golden FILE] [--repeats M]``
+Run: ``.venv/bin/python scripts/golden_table.py [--golden FILE] [--repeats M] [--update]``
 """
 
 from __future__ import annotations
@@ -18,7 +21,9 @@ from posedyn_cli.stages.compare import GOLDEN_KEYS
 
 REPO = Path(__file__).resolve().parents[1]
 GOLDEN = REPO / "datasets" / "golden" / "metrics.toml"
-BEGIN = "<!-- golden-table:begin (scripts/golden_table.py --update-readme) -->"
+#: The page that shows the table.
+PAGE = REPO / "docs" / "checks.md"
+BEGIN = "<!-- golden-table:begin (scripts/golden_table.py --update) -->"
 END = "<!-- golden-table:end -->"
 
 
@@ -54,10 +59,12 @@ def table(golden: GoldenFile, repeats: int) -> str:
     return "\n".join(lines)
 
 
-def _splice(readme: str, block: str) -> str:
-    if BEGIN not in readme or END not in readme:
-        raise SystemExit(f"README has no {BEGIN!r} ... {END!r} block")
-    head, rest = readme.split(BEGIN, 1)
+def _splice(text: str, block: str, page: Path) -> str:
+    if BEGIN not in text or END not in text:
+        raise SystemExit(
+            f"{page} has no {BEGIN!r} ... {END!r} block (the table is in {PAGE.relative_to(REPO)})"
+        )
+    head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
     return f"{head}{BEGIN}\n{block}\n{END}{tail}"
 
@@ -67,24 +74,33 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--golden", type=Path, default=GOLDEN)
     ap.add_argument("--repeats", type=int, default=2, help="runs per row in CI (default 2)")
     mode = ap.add_mutually_exclusive_group()
-    mode.add_argument("--update-readme", type=Path, metavar="README")
-    mode.add_argument("--check-readme", type=Path, metavar="README")
+    for flag, dest in (("--update", "update"), ("--check", "check")):
+        mode.add_argument(
+            flag,
+            f"{flag}-readme",
+            dest=dest,
+            type=Path,
+            nargs="?",
+            const=PAGE,
+            metavar="PAGE",
+            help=f"{dest} the table in PAGE (default {PAGE.relative_to(REPO)})",
+        )
     args = ap.parse_args(argv)
     block = table(read_golden(args.golden, GOLDEN_KEYS), args.repeats)
-    if args.update_readme:
-        text = args.update_readme.read_text()
-        args.update_readme.write_text(_splice(text, block))
-        print(f"updated {args.update_readme}")
-    elif args.check_readme:
-        text = args.check_readme.read_text()
-        if _splice(text, block) != text:
+    if args.update:
+        text = args.update.read_text()
+        args.update.write_text(_splice(text, block, args.update))
+        print(f"updated {args.update}")
+    elif args.check:
+        text = args.check.read_text()
+        if _splice(text, block, args.check) != text:
             print(
-                f"{args.check_readme}: the golden table differs from {args.golden}; run "
-                "scripts/golden_table.py --update-readme README.md",
+                f"{args.check}: the golden table differs from {args.golden}; run "
+                "scripts/golden_table.py --update",
                 file=sys.stderr,
             )
             return 1
-        print(f"{args.check_readme}: golden table up to date")
+        print(f"{args.check}: golden table up to date")
     else:
         print(block)
     return 0

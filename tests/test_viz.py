@@ -266,12 +266,10 @@ def test_rrd_verify_passes(rrd: tuple[Path, np.ndarray]) -> None:
     assert res.returncode == 0, res.stderr
 
 
-def test_readme_entity_table_matches_the_file(
-    rrd: tuple[Path, np.ndarray], repo_root: Path
-) -> None:
+def test_docs_entity_table_matches_the_file(rrd: tuple[Path, np.ndarray], repo_root: Path) -> None:
     import re
 
-    text = (repo_root / "README.md").read_text()
+    text = (repo_root / "docs" / "viewing-runs.md").read_text()
     begin, end = "<!-- rerun-entities:begin -->", "<!-- rerun-entities:end -->"
     block = text.split(begin, 1)[1].split(end, 1)[0]
     listed = set(re.findall(r"^\| `(/[^`]+)`", block, re.M))
