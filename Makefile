@@ -322,7 +322,7 @@ $(DOCS_STAMP): $(DOCS_LOCK)
 	touch $@
 
 docs: $(DOCS_STAMP)
-	$(DOCS_VENV)/bin/mkdocs build --strict -d build/site
+	NO_MKDOCS_2_WARNING=1 $(DOCS_VENV)/bin/mkdocs build --strict -d build/site
 
 # ---------------------------------------------------------------- mutation testing
 # MUTATE_GROUPS: a subset of [tool.posedyn-mutate.groups] (default all); MUTATE_ARGS=--keep
