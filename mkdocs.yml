@@ -10,6 +10,8 @@ strict: true
 
 theme:
   name: material
+  # system fonts: the built site needs no network to read
+  font: false
   features:
     - navigation.sections
     - navigation.top
