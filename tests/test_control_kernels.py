@@ -1,11 +1,13 @@
 """The compiled per-period kernels of the control stack agree with the numpy forms they replace.
 
 ``tip_wrenches`` against ``contact_wrench`` / ``operator_wrench``; the motion controllers'
-commands against ``SpeedLimits.apply`` + ``integrate_pose`` written out. Both sides do the
-same operations in the same order (reductions through BLAS on both sides), so on one machine
-they are equal bit for bit; the tolerance here is a few units in the last place, so that a
-BLAS whose SciPy and NumPy builds round a dot product differently still passes while any
-wrong sign, lever arm, axis or cap fails by orders of magnitude more.
+commands against ``SpeedLimits.apply`` + ``integrate_pose`` (whose orientation step is the
+kernel's own, ``geometry.quaternion_jit.qexp_step``; tests/test_quaternion_backends.py checks
+that step against an oracle). Both sides do the same operations in the same order
+(reductions through BLAS on both sides), so on one machine they are equal bit for bit; the
+tolerance here is a few units in the last place, so that a BLAS whose SciPy and NumPy builds
+round a dot product differently still passes while any wrong sign, lever arm, axis or cap
+fails by orders of magnitude more.
 """
 
 from __future__ import annotations

@@ -1,10 +1,11 @@
-"""The hand-written quaternion kernels against the vectorised reference (geometry.quaternion).
+"""The compiled quaternion kernels and the per-period steps against the vectorised reference.
 
-The numba kernels of the DS step (learning/pose_ds_step.py) and the scalar fast paths of the
+The numba kernels of the DS step (learning/pose_ds_step.py) and the orientation steps of the
 control loop (control/motion.py ``integrate_pose``) and of the demo recorder
-(stages/demo_record.py ``_rotvec_step``) are written out by hand for speed; here they must
-agree with :mod:`posedyn_cli.geometry.quaternion` on seeded random inputs, including angles
-near 0 and near π where the closed forms switch branches.
+(stages/demo_record.py ``_rotvec_step``, both now
+:func:`posedyn_cli.geometry.quaternion_jit.qexp_step`) must agree with
+:mod:`posedyn_cli.geometry.quaternion` on seeded random inputs, including angles near 0 and
+near π where the closed forms switch branches.
 """
 
 from __future__ import annotations

@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from posedyn_cli.geometry.quaternion_jit import qexp_step
 from posedyn_cli.jit import njit_cached
 
 #: Layout of :func:`tip_wrenches_kernel`'s output: ``F_e`` in {E}, the operator's wrench in
@@ -115,8 +116,9 @@ def command_kernel(
     With ``add_correction`` the admittance-C correction ``correction_rate · z_E`` (z_E the
     tool axis of ``quaternion``) is added to ``linear`` first (eq. 14); the correction twist
     is returned either way (zero without). The caps scale each part down to its cap
-    (``SpeedLimits.apply``; ``inf`` caps nothing); the pose is advanced as
-    :func:`posedyn_cli.control.motion.integrate_pose` does.
+    (``SpeedLimits.apply``; ``inf`` caps nothing); the pose is advanced by
+    :func:`posedyn_cli.geometry.quaternion_jit.qexp_step` (as
+    :func:`posedyn_cli.control.motion.integrate_pose` does).
     """
     out = np.empty(CMD_SIZE)
     v = np.empty(3)
@@ -149,19 +151,11 @@ def command_kernel(
         out[k] = position[k] + dt * v[k]
         out[7 + k] = v[k]
         out[10 + k] = w[k]
-    # exp(ω dt / 2) ⊗ q
-    wx, wy, wz = 0.5 * dt * w[0], 0.5 * dt * w[1], 0.5 * dt * w[2]
-    half = math.sqrt(wx * wx + wy * wy + wz * wz)
-    k_ = math.sin(half) / half if half > 1e-12 else 1.0 - half * half / 6.0
-    a0, a1, a2, a3 = math.cos(half), k_ * wx, k_ * wy, k_ * wz
+    # exp(ω dt / 2) ⊗ q, unit
     q = np.empty(4)
-    q[0] = a0 * w0 - a1 * w1 - a2 * w2 - a3 * w3
-    q[1] = a0 * w1 + a1 * w0 + a2 * w3 - a3 * w2
-    q[2] = a0 * w2 - a1 * w3 + a2 * w0 + a3 * w1
-    q[3] = a0 * w3 + a1 * w2 - a2 * w1 + a3 * w0
-    n = math.sqrt(np.dot(q, q))
+    qexp_step(quaternion, w, dt, q)
     for k in range(4):
-        out[3 + k] = q[k] / n
+        out[3 + k] = q[k]
     return out
 
 

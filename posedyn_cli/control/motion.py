@@ -32,6 +32,7 @@ from posedyn_cli.control.kernels import (
     command_kernel,
 )
 from posedyn_cli.geometry.quaternion import tool_axis
+from posedyn_cli.geometry.quaternion_jit import qexp_step
 from posedyn_cli.geometry.vector import norm
 from posedyn_cli.interfaces.planner import PlannerStep
 
@@ -105,6 +106,10 @@ def integrate_pose(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Advance a pose by a constant twist over ``dt`` (eq. 15 / eq. 18, first line).
 
+    ``p + dt v`` and ``exp(ω dt / 2) ⊗ q`` normalised
+    (:func:`posedyn_cli.geometry.quaternion_jit.qexp_step`, the step of the compiled
+    :func:`posedyn_cli.control.kernels.command_kernel` too).
+
     Parameters
     ----------
     position : ndarray, shape (3,)
@@ -117,22 +122,9 @@ def integrate_pose(
         Period, s.
     """
     p = np.asarray(position, float) + dt * np.asarray(linear, float)
-    # exp(ω dt / 2) ⊗ q, written out for one pose (this runs every control period)
-    w0, w1, w2 = np.asarray(angular, float).tolist()
-    wx, wy, wz = 0.5 * dt * w0, 0.5 * dt * w1, 0.5 * dt * w2
-    half = math.sqrt(wx * wx + wy * wy + wz * wz)
-    k = math.sin(half) / half if half > 1e-12 else 1.0 - half * half / 6.0
-    a0, a1, a2, a3 = math.cos(half), k * wx, k * wy, k * wz
-    b0, b1, b2, b3 = np.asarray(quaternion, float).tolist()
-    q = np.array(
-        [
-            a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
-            a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
-            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
-            a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0,
-        ]
-    )
-    return p, q / math.sqrt(float(q.dot(q)))
+    q = np.empty(4)
+    qexp_step(np.asarray(quaternion, float), np.asarray(angular, float), dt, q)
+    return p, q
 
 
 @dataclass(frozen=True)

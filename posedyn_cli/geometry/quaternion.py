@@ -1,19 +1,29 @@
-"""Vectorised unit-quaternion operations.
+"""Vectorised unit-quaternion operations (the NumPy backend of the project's pose maths).
 
 Conventions
 -----------
 - Quaternions are scalar-first ``(w, x, y, z)`` arrays of shape ``(..., 4)``.
+- The product is Hamilton's (``i² = j² = k² = ijk = −1``): ``quat_mul(a, b) = a ⊗ b``
+  applies ``b`` first, then ``a``. The Hamilton product is written out once here
+  (:func:`_hamilton`, behind :func:`quat_mul` and :func:`quat_mul_one`) and once for the
+  numba kernels (:func:`posedyn_cli.geometry.quaternion_jit.qmul`), with the same
+  operations in the same order.
 - ``quat_log`` returns the *quaternion* logarithm ``(θ/2)·n`` (half the rotation vector),
   ``quat_exp`` is its inverse. ``rotvec_from_quat`` / ``quat_from_rotvec`` work with the
   full rotation vector ``θ·n``.
 - A rotation matrix ``R = matrix_from_quat(q)`` maps vectors of the rotated frame into the
   reference frame: ``v_ref = R @ v_body``; likewise ``quat_rotate(q, v)``.
+- Angular velocities are vectors of the reference frame ({B}, the world), so an
+  orientation advances by left multiplication: ``q ← exp(ω dt / 2) ⊗ q``
+  (:func:`quat_exp_step`; its numba form is
+  :func:`posedyn_cli.geometry.quaternion_jit.qexp_step`).
 - All functions broadcast over leading axes.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -38,21 +48,65 @@ def quat_conj(q: ArrayLike) -> NDArray[np.float64]:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
-def quat_mul(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
-    """Hamilton product ``a ⊗ b`` (apply ``b`` first, then ``a``)."""
-    a = _arr(a)
-    b = _arr(b)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
+def _hamilton(
+    aw: Any, ax: Any, ay: Any, az: Any, bw: Any, bx: Any, by: Any, bz: Any
+) -> tuple[Any, Any, Any, Any]:
+    """The parts ``(w, x, y, z)`` of ``a ⊗ b`` from the parts of ``a`` and ``b``.
+
+    Element-wise: the parts may be arrays (one product per element) or plain floats (one
+    product); both round alike, one IEEE operation after the other, left to right.
+    """
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
     )
+
+
+def quat_mul(a: ArrayLike, b: ArrayLike) -> NDArray[np.float64]:
+    """Hamilton product ``a ⊗ b`` (apply ``b`` first, then ``a``).
+
+    Parameters
+    ----------
+    a, b : array_like, shape (..., 4)
+        Quaternions ``(w, x, y, z)``; the leading axes broadcast.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        ``a ⊗ b``; not renormalised.
+    """
+    aw, ax, ay, az = np.moveaxis(_arr(a), -1, 0)
+    bw, bx, by, bz = np.moveaxis(_arr(b), -1, 0)
+    return np.stack(_hamilton(aw, ax, ay, az, bw, bx, by, bz), axis=-1)
+
+
+def quat_exp_step(q: ArrayLike, omega: ArrayLike, dt: float) -> NDArray[np.float64]:
+    """Orientations advanced by constant angular velocities: ``exp(ω dt / 2) ⊗ q``, unit.
+
+    Parameters
+    ----------
+    q : array_like, shape (..., 4)
+        Start orientations ``(w, x, y, z)`` in the reference frame {B}.
+    omega : array_like, shape (..., 3)
+        Angular velocities ω, vectors of {B} (world frame), rad/s.
+    dt : float
+        Period, s.
+
+    Returns
+    -------
+    ndarray, shape (..., 4)
+        ``exp(ω dt / 2) ⊗ q`` normalised to unit length.
+
+    Notes
+    -----
+    The NumPy form of :func:`posedyn_cli.geometry.quaternion_jit.qexp_step`: the same
+    half-angle vector ``(0.5 dt) ω`` and small-angle series (:func:`quat_exp`), but NumPy's
+    ``sin``/``cos`` and its norm reduction, so the two agree to rounding (~1e-16), not
+    necessarily to the bit.
+    """
+    return quat_normalize(quat_mul(quat_exp((0.5 * dt) * _arr(omega)), q))
 
 
 def quat_rotate(q: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
@@ -222,15 +276,10 @@ def _norm_sq3(x: float, y: float, z: float) -> float:
 
 
 def quat_mul_one(a: Quat, b: Quat) -> Quat:
-    """:func:`quat_mul` of two single quaternions."""
+    """:func:`quat_mul` of two single quaternions ``(w, x, y, z)``: ``a ⊗ b`` (Hamilton)."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return (
-        aw * bw - ax * bx - ay * by - az * bz,
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-    )
+    return _hamilton(aw, ax, ay, az, bw, bx, by, bz)
 
 
 def quat_normalize_one(q: Quat) -> Quat:

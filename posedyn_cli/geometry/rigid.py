@@ -21,21 +21,8 @@ from posedyn_cli.geometry.quaternion import (
     quat_conj,
     quat_from_rotvec,
     quat_mul,
+    quat_mul_one,
 )
-
-
-def _qmul(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    # scalar Hamilton product for one pair (the vectorised quat_mul costs more per call)
-    aw, ax, ay, az = (float(c) for c in a)
-    bw, bx, by, bz = (float(c) for c in b)
-    return np.array(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ]
-    )
 
 
 @dataclass(frozen=True)
@@ -94,8 +81,10 @@ class RigidTransform:
         return self.rotation @ np.asarray(v, dtype=np.float64)
 
     def orientation(self, q: ArrayLike) -> NDArray[np.float64]:
-        """One unit quaternion ``(4,)`` rotated: ``q_R ⊗ q``."""
-        return _qmul(self.quaternion, np.asarray(q, dtype=np.float64))
+        """One unit quaternion ``(4,)`` ``(w, x, y, z)`` rotated: ``q_R ⊗ q`` (Hamilton)."""
+        aw, ax, ay, az = self.quaternion.tolist()
+        bw, bx, by, bz = np.asarray(q, dtype=np.float64).tolist()
+        return np.array(quat_mul_one((aw, ax, ay, az), (bw, bx, by, bz)))
 
     def points(self, p: ArrayLike) -> NDArray[np.float64]:
         """Points ``(N, 3)`` mapped, m."""

@@ -43,6 +43,7 @@ from posedyn_cli.control.sensing import contact_wrench, inner_wrench
 from posedyn_cli.errors import ConfigError, DataError, SimulationError
 from posedyn_cli.geometry.mold import MoldConfig
 from posedyn_cli.geometry.quaternion import matrix_from_quat, quat_from_matrix
+from posedyn_cli.geometry.quaternion_jit import qexp_step
 from posedyn_cli.interfaces.planner import MAX_STEPS, steps_for
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.run_dir import file_sha256
@@ -124,22 +125,19 @@ def _meta(s: _Setup, stage: int, seed: int, extra: dict) -> dict:
 
 
 def _rotvec_step(q: np.ndarray, omega: np.ndarray, dt: float) -> np.ndarray:
-    """``exp(ω dt) ⊗ q``: rotate ``q`` by the angular velocity ω ({B}, rad/s) for ``dt``."""
+    """``exp(ω dt / 2) ⊗ q``, unit: rotate ``q`` (``(w, x, y, z)``) by the angular velocity
+    ω ({B}, rad/s) for ``dt`` (:func:`posedyn_cli.geometry.quaternion_jit.qexp_step`).
+
+    Below a rotation of 1e-12 rad ``q`` is returned unchanged, not renormalised, as this
+    recorder always did (the shared step would renormalise it, which can move the last bit
+    of a recorded demo).
+    """
     r = omega * dt
-    ang = math.sqrt(float(r @ r))
-    if ang < 1e-12:
+    if math.sqrt(float(r @ r)) < 1e-12:
         return q.copy()
-    s_ = math.sin(0.5 * ang) / ang
-    a = np.array([math.cos(0.5 * ang), r[0] * s_, r[1] * s_, r[2] * s_])
-    out = np.array(
-        [
-            a[0] * q[0] - a[1] * q[1] - a[2] * q[2] - a[3] * q[3],
-            a[0] * q[1] + a[1] * q[0] + a[2] * q[3] - a[3] * q[2],
-            a[0] * q[2] - a[1] * q[3] + a[2] * q[0] + a[3] * q[1],
-            a[0] * q[3] + a[1] * q[2] - a[2] * q[1] + a[3] * q[0],
-        ]
-    )
-    return out / math.sqrt(float(out @ out))
+    out = np.empty(4)
+    qexp_step(np.asarray(q, dtype=np.float64), np.asarray(omega, dtype=np.float64), dt, out)
+    return out
 
 
 def _nlerp(q0: np.ndarray, q1: np.ndarray, a: float) -> np.ndarray:
