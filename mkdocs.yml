@@ -106,6 +106,7 @@ nav:
       - Mutation testing: mutation.md
   - API reference:
       - The library: api/index.md
+      - planners: api/planners.md
       - learning: api/learning.md
       - control: api/control.md
       - sim: api/sim.md
