@@ -48,7 +48,7 @@ from posedyn_cli.learning.rollout import RolloutError, rollout
 from posedyn_cli.metrics import MetricSettings
 from posedyn_cli.sim.config import CellConfig, Demo2Config, OperatorConfig, StrokeConfig
 from posedyn_cli.stages.normals import NormalsSettings
-from posedyn_cli.stages.reproduce_config import (
+from posedyn_cli.task.config import (
     InteractionParams,
     ReproduceConfig,
     ScenarioConfig,

@@ -32,13 +32,13 @@ from posedyn_cli.learning.dmp_fit import fit_dmp, forcing_tail_ratio
 from posedyn_cli.learning.dmp_planner import DmpPlanner
 from posedyn_cli.learning.playback import OfflinePlanner
 from posedyn_cli.metrics import compute_run_metrics
-from posedyn_cli.stages.reproduce_config import (
+from posedyn_cli.task.config import (
     InteractionParams,
     InteractionSpec,
     ScenarioConfig,
     load_reproduce_settings,
 )
-from posedyn_cli.stages.reproduce_run import start_pose
+from posedyn_cli.task.scenario import start_pose
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "scripts"))

@@ -24,7 +24,7 @@ from posedyn_cli.geometry.quaternion import quat_from_rotvec, rotation_matrix
 from posedyn_cli.interfaces.planner import PlannerStep
 from posedyn_cli.io.run_dir import events_frame
 from posedyn_cli.metrics import MetricSettings, compute_run_metrics
-from posedyn_cli.stages.reproduce_config import InteractionParams, ReproduceConfig
+from posedyn_cli.task.config import InteractionParams, ReproduceConfig
 
 Q = quat_from_rotvec(np.array([0.3, -0.2, 0.1]))  # a tilted tool
 DT = 0.02

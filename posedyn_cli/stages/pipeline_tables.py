@@ -28,7 +28,7 @@ from posedyn_cli.ranges import Range, range_of
 from posedyn_cli.sim.config import CellConfig, Demo2Config, OperatorConfig, StrokeConfig
 from posedyn_cli.sim.realism_config import RealismConfig
 from posedyn_cli.stages.normals_settings import NormalsSettings
-from posedyn_cli.stages.reproduce_config import (
+from posedyn_cli.task.config import (
     InteractionParams,
     ReproduceConfig,
     ScenarioConfig,

@@ -54,7 +54,6 @@ from posedyn_cli.stages.refixture import (
     moved_demo,
     parse_mold_pose,
 )
-from posedyn_cli.stages.reproduce_config import load_reproduce_settings
 from posedyn_cli.stages.reproduce_run import (
     RunOutcome,
     RunRequest,
@@ -62,6 +61,7 @@ from posedyn_cli.stages.reproduce_run import (
     simulate,
 )
 from posedyn_cli.stages.workers import worker_pool
+from posedyn_cli.task.config import load_reproduce_settings
 from posedyn_cli.viz.rerun_log import MoldMesh, load_mold_mesh, write_run_rrd
 
 #: Metrics summarised over repeats in ``repeats.json``.

@@ -36,9 +36,9 @@ from posedyn_cli.stages.reproduce import (
     run_and_write,
     write_repeats_summary,
 )
-from posedyn_cli.stages.reproduce_config import load_reproduce_settings
 from posedyn_cli.stages.reproduce_run import RunOutcome, RunRequest, load_run_planner, simulate
 from posedyn_cli.stages.workers import worker_pool
+from posedyn_cli.task.config import load_reproduce_settings
 
 
 @dataclass(frozen=True)

@@ -66,8 +66,8 @@ from posedyn_cli.stages.reproduce import (
     run_and_write,
     write_repeats_summary,
 )
-from posedyn_cli.stages.reproduce_config import load_reproduce_settings
 from posedyn_cli.stages.reproduce_run import RunRequest, load_run_planner
+from posedyn_cli.task.config import load_reproduce_settings
 
 SWEEP_FILE = "sweep.json"
 SWEEP_SCHEMA = "posedyn-sweep/1"

@@ -23,7 +23,7 @@ from posedyn_cli.geometry.quaternion import rotation_matrix
 from posedyn_cli.interfaces.events import Event as RunEvent
 from posedyn_cli.sim.config import OperatorConfig
 from posedyn_cli.sim.operator import RELEASED, Grip, HandTarget
-from posedyn_cli.stages.reproduce_config import InteractionSpec
+from posedyn_cli.task.config import InteractionSpec
 
 
 @dataclass
