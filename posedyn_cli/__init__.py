@@ -17,8 +17,11 @@ a planner (``planner.step(position, quaternion, dt)`` → :class:`PlannerStep`) 
 (:func:`rollout`, :class:`Perturbation`). A demo of many strokes (back and forth, a loop):
 :func:`assess_demo` says why one DS cannot follow it, :func:`split_strokes` cuts it,
 :func:`fit_strokes` fits one DS per stroke (:class:`StrokeModel`, whose ``.planner()`` is a
-:class:`StrokePlanner` on the same step interface). The command line (``posedyn``) is
-built on the same functions.
+:class:`StrokePlanner` on the same step interface). Every planner is reached through one
+registry (:mod:`posedyn_cli.planners`: ``planners.get("ds").fit(demo)``). The contact task
+runs as a library call (:func:`load_task_settings`, :func:`simulated_cell`,
+:func:`plan_task`, :func:`run_task` → :class:`TaskResult`: the run's table, events and
+metrics). The command line (``posedyn``) is built on the same functions.
 """
 
 from __future__ import annotations
@@ -50,7 +53,18 @@ _EXPORTS = {
     "StrokeModel": "posedyn_cli.learning.stroke_ds",
     "StrokePlanner": "posedyn_cli.learning.stroke_ds",
     "fit_strokes": "posedyn_cli.learning.stroke_ds",
+    "TaskSettings": "posedyn_cli.task",
+    "TaskPlan": "posedyn_cli.task",
+    "TaskResult": "posedyn_cli.task",
+    "load_task_settings": "posedyn_cli.task",
+    "simulated_cell": "posedyn_cli.task",
+    "plan_task": "posedyn_cli.task",
+    "run_task": "posedyn_cli.task",
+    "planners": "posedyn_cli.planners",
 }
+
+#: Public names that are subpackages themselves.
+_SUBMODULES = frozenset({"planners"})
 
 __all__ = [
     "DmpSettings",
@@ -63,6 +77,9 @@ __all__ = [
     "Rollout",
     "StrokeModel",
     "StrokePlanner",
+    "TaskPlan",
+    "TaskResult",
+    "TaskSettings",
     "Trajectory",
     "__version__",
     "assess_demo",
@@ -71,14 +88,20 @@ __all__ = [
     "fit_strokes",
     "load_model",
     "load_planner",
+    "load_task_settings",
+    "plan_task",
+    "planners",
     "pose_frame",
     "read_trajectory",
     "rollout",
+    "run_task",
+    "simulated_cell",
     "split_strokes",
     "write_trajectory",
 ]
 
 if TYPE_CHECKING:
+    from posedyn_cli import planners
     from posedyn_cli.interfaces.planner import Planner, PlannerStep
     from posedyn_cli.io.trajectory import Trajectory, pose_frame, read_trajectory, write_trajectory
     from posedyn_cli.learning.dmp_fit import fit_dmp
@@ -88,9 +111,19 @@ if TYPE_CHECKING:
     from posedyn_cli.learning.settings import DmpSettings, FitSettings, PoseDSSettings
     from posedyn_cli.learning.stroke_ds import StrokeModel, StrokePlanner, fit_strokes
     from posedyn_cli.learning.strokes import assess_demo, split_strokes
+    from posedyn_cli.task import (
+        TaskPlan,
+        TaskResult,
+        TaskSettings,
+        load_task_settings,
+        plan_task,
+        run_task,
+        simulated_cell,
+    )
 
 
 def __getattr__(name: str) -> Any:
+    value: Any
     if name == "__version__":
         from importlib.metadata import PackageNotFoundError, version
 
@@ -99,7 +132,8 @@ def __getattr__(name: str) -> Any:
         except PackageNotFoundError:  # running from a source tree without installation
             value = "0.0.0+unknown"
     elif name in _EXPORTS:
-        value = getattr(import_module(_EXPORTS[name]), name)
+        module = import_module(_EXPORTS[name])
+        value = module if name in _SUBMODULES else getattr(module, name)
     else:
         raise AttributeError(f"module 'posedyn_cli' has no attribute {name!r}")
     globals()[name] = value

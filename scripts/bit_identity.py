@@ -116,7 +116,14 @@ def record() -> dict[str, Any]:
         }
         for name, path in models.items():
             with np.load(path, allow_pickle=False) as z:
-                out[f"model {name}"] = {k: _digest(z[k].tobytes()) for k in sorted(z.files)}
+                out[f"model {name}"] = {
+                    k: _digest(z[k].tobytes()) for k in sorted(z.files) if k != "__header__"
+                }
+                if "__header__" in z.files:  # JSON: its fit times and command left out
+                    header = json.loads(z["__header__"].tobytes().decode())
+                    out[f"model {name}"]["__header__"] = _digest(
+                        json.dumps(_clean(header), sort_keys=True).encode()
+                    )
         runs = [
             (cell, planner, scenario, None)
             for cell in CELLS

@@ -129,6 +129,9 @@ FORBIDDEN = {
     "posedyn_cli.geometry": ("posedyn_cli.sim", "posedyn_cli.stages", "posedyn_cli.learning"),
     "posedyn_cli.interfaces": ("posedyn_cli.sim", "posedyn_cli.stages", "posedyn_cli.control"),
     "posedyn_cli.stages": ("posedyn_cli.commands", "posedyn_cli.cli"),
+    "posedyn_cli.task": ("posedyn_cli.stages", "posedyn_cli.commands", "posedyn_cli.cli"),
+    "posedyn_cli.planners": ("posedyn_cli.stages", "posedyn_cli.commands", "posedyn_cli.sim"),
+    "posedyn_cli.report": ("posedyn_cli.stages", "posedyn_cli.commands"),
 }
 
 

@@ -67,7 +67,9 @@ def test_every_public_name_resolves_to_its_module() -> None:
     assert set(posedyn_cli.__all__) == {"__version__", *posedyn_cli._EXPORTS}
     for name in posedyn_cli.__all__:
         value = getattr(posedyn_cli, name)
-        if name != "__version__":
+        if name in posedyn_cli._SUBMODULES:  # a subpackage (the planner registry)
+            assert value.__name__ == posedyn_cli._EXPORTS[name], name
+        elif name != "__version__":
             assert value.__module__ == posedyn_cli._EXPORTS[name] or value.__module__.startswith(
                 "posedyn_cli."
             ), name

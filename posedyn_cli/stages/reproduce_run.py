@@ -17,28 +17,24 @@ from typing import Any
 import pandas as pd
 
 from posedyn_cli import planners
-from posedyn_cli.config import section
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.arm import ArmModel
 from posedyn_cli.interfaces.planner import MAX_STEPS, Planner, steps_for
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.learning.models import load_model_file
 from posedyn_cli.learning.refixture import MovedMoldPlanner
-from posedyn_cli.metrics import MetricSettings
 from posedyn_cli.planners import RunOptions
 from posedyn_cli.sim.arm_record import ArmRecorder
-from posedyn_cli.sim.config import CellConfig, OperatorConfig
-from posedyn_cli.sim.setup import cell_for_run, realism_from_pipeline
 from posedyn_cli.stages.demo_checks import check_demo_motion
 from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 from posedyn_cli.stages.refixture import MoldPose, mold_move, mold_pose_facts, moved_demo
 from posedyn_cli.task.config import (
     ReproduceConfig,
     ReproduceSettings,
-    load_reproduce_settings,
 )
-from posedyn_cli.task.contact_task import TaskSettings, plan_task, run_task, task_strokes
+from posedyn_cli.task.contact_task import plan_task, run_task, task_strokes
 from posedyn_cli.task.scenario import TOUCH_OFF_TRAVEL
+from posedyn_cli.task.setup import simulated_cell, task_settings_of
 
 
 @dataclass(frozen=True)
@@ -195,7 +191,8 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
         ``"aborted"`` and the reason.
     """
     pipeline = load_checked_pipeline(request.pipeline)
-    settings = load_reproduce_settings(pipeline, request.scenario)
+    task = task_settings_of(pipeline, request.scenario, request.control_period)
+    settings = task.reproduce
     demo = read_trajectory(request.demo, kinds=("demo", "trajectory"), min_rows=3)
     check_demo_motion(demo, request.demo)
     planner, planner_name = load_run_planner(request, demo, settings)
@@ -203,45 +200,15 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     if move is not None:  # the taught task moves with the mold (T_new ∘ T_demo⁻¹)
         demo = moved_demo(demo, move)
         planner = MovedMoldPlanner(planner, move)
-    period = request.control_period or settings.reproduce.control_period
-    base_cfg = section(pipeline, "cell", CellConfig)
-    try:
-        cell_cfg = dataclasses.replace(base_cfg, control_period=float(period))
-    except ValueError as exc:
-        raise ConfigError(
-            f"control period {period} s does not fit [cell].timestep {base_cfg.timestep} s ({exc})",
-            request.pipeline,
-        ) from None
-    metric_settings = section(pipeline, "metrics", MetricSettings, required=False)
-    realism = realism_from_pipeline(pipeline)
-    task = TaskSettings(
-        reproduce=settings,
-        operator=section(pipeline, "operator", OperatorConfig),
-        period=float(period),
-        metrics=metric_settings,
-        strokes=task_strokes(planner, demo, metric_settings, request.demo),
-        reaction_time=realism.operator.reaction_time if realism is not None else 0.0,
-        touch_off_speed=realism.operator.touch_off_speed if realism is not None else 0.0,
-        pull_azimuths_deg=tuple(realism.operator.directions_deg) if realism is not None else (),
-        scenario_name=request.scenario,
-        pipeline=request.pipeline,
+    task = dataclasses.replace(
+        task, strokes=task_strokes(planner, demo, task.metrics, request.demo)
     )
-    plan = plan_task(
-        task,
-        demo,
-        request.seed,
-        request.vary,
-        (cell_cfg.noise_force, cell_cfg.noise_torque),
-        cell_cfg.friction,
-    )
+    plan = plan_task(task, demo, request.seed, request.vary)
     duration = float(demo.t[-1] - demo.t[0])
     _check_planned_steps(
-        request, settings, task.touch_off_speed, plan.max_duration, duration, float(period)
+        request, settings, task.touch_off_speed, plan.max_duration, duration, task.period
     )
-    cell, cell_facts = cell_for_run(
-        pipeline, cell_cfg, seed=request.seed, mold_pose=request.mold_pose
-    )
-    facts: dict[str, Any] = {**plan.facts, **cell_facts}
+    cell, cell_facts = simulated_cell(pipeline, task, request.seed, request.mold_pose)
     recorder = ArmRecorder(cell.model, plan.hand if plan.specs else None)
     result = run_task(
         cell,
@@ -251,7 +218,7 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
         plan,
         seed=request.seed,
         own_interaction_gains=planners.get(request.planner).own_interaction_gains,
-        facts=facts,
+        facts=cell_facts,
         hook=lambda t, state: recorder.record(cell.data),
         progress=progress,
         source=request.demo,
@@ -262,6 +229,7 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     run_df = result.run
     for name, values in recorder.columns().items():
         run_df[name] = values
+    facts = result.facts
     if move is not None and request.mold_pose is not None:
         facts["mold_pose"] = mold_pose_facts(pipeline, request.mold_pose, move)
     return RunOutcome(

@@ -17,5 +17,15 @@ from posedyn_cli.task.contact_task import (
     plan_task,
     run_task,
 )
+from posedyn_cli.task.setup import load_task_settings, simulated_cell
 
-__all__ = ["SimulatedRobot", "TaskPlan", "TaskResult", "TaskSettings", "plan_task", "run_task"]
+__all__ = [
+    "SimulatedRobot",
+    "TaskPlan",
+    "TaskResult",
+    "TaskSettings",
+    "load_task_settings",
+    "plan_task",
+    "run_task",
+    "simulated_cell",
+]

@@ -134,6 +134,11 @@ class TaskSettings:
         The ``[scenarios.NAME]`` table, named in errors.
     pipeline : path or None
         The pipeline file, named in errors.
+    noise : (float, float)
+        The cell's sensor noise, N and N·m RMS (``[cell] noise_force``, ``noise_torque``),
+        which the variations scale.
+    friction : float
+        The cell's tip/mold friction (``[cell] friction``), which the variations scale.
     """
 
     reproduce: ReproduceSettings
@@ -146,6 +151,8 @@ class TaskSettings:
     pull_azimuths_deg: Sequence[float] = ()
     scenario_name: str = ""
     pipeline: str | Path | None = None
+    noise: tuple[float, float] = (0.0, 0.0)
+    friction: float = 0.0
 
 
 @dataclass
@@ -178,12 +185,7 @@ class TaskPlan:
 
 
 def plan_task(
-    settings: TaskSettings,
-    demo: Trajectory,
-    seed: int = 0,
-    vary: bool = False,
-    noise: tuple[float, float] = (0.0, 0.0),
-    friction: float = 0.0,
+    settings: TaskSettings, demo: Trajectory, seed: int = 0, vary: bool = False
 ) -> TaskPlan:
     """Draw a run's scenario.
 
@@ -195,12 +197,12 @@ def plan_task(
     seed : int
         The repeat's seed.
     vary : bool
-        Draw the ``[reproduce.variations]`` (repeats).
-    noise, friction : float
-        The cell's sensor noise (N, N·m) and friction, which the variations scale.
+        Draw the ``[reproduce.variations]`` (repeats): the cell's noise and friction and
+        each interaction's timing and pull, from the seed.
     """
     rs = settings.reproduce
     duration = float(demo.t[-1] - demo.t[0])
+    noise, friction = settings.noise, settings.friction
     facts, specs = draw_variations(rs, noise[0], noise[1], friction, duration, seed, vary)
     facts = dict(facts)
     specs = pull_directions(specs, list(settings.pull_azimuths_deg), seed, facts)
@@ -282,7 +284,8 @@ def run_task(
         Take ``[control.interaction]``'s DMP gains for admittance A (the planner method's
         ``own_interaction_gains``).
     facts : dict, optional
-        Facts gathered before (the cell's); the run's are added to it.
+        Facts gathered before (the cell's calibration draw); the result's ``facts`` are
+        the plan's, these, and the run's.
     hook : callable, optional
         Called after each control period with the time and the state (a recorder).
     progress : callable, optional
@@ -299,7 +302,7 @@ def run_task(
     """
     rs = settings.reproduce
     period = float(settings.period)
-    facts = dict(plan.facts) if facts is None else facts
+    facts = {**plan.facts, **(facts or {})}
     sim = isinstance(robot, SimulatedRobot)
     if sim:
         robot.set_noise(facts["noise_force"], facts["noise_torque"], seed=seed)  # type: ignore[attr-defined]
