@@ -228,3 +228,10 @@ def test_rigid_transform_orientations_use_the_product(seed: int) -> None:
     for qi in qs:
         np.testing.assert_array_equal(t.orientation(qi), Q.quat_mul(t.quaternion, qi))
     np.testing.assert_array_equal(t.compose(t).quaternion, Q.quat_mul(t.quaternion, t.quaternion))
+
+
+def test_rotvec_between_is_the_product_with_the_conjugate() -> None:
+    a, b = _pairs(np.random.default_rng(12))
+    for i in range(N):
+        want = Q.rotvec_from_quat(Q.quat_mul(a[i], Q.quat_conj(b[i])))
+        np.testing.assert_allclose(Q.rotvec_between(a[i], b[i]), want, rtol=0, atol=1e-12)

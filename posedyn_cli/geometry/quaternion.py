@@ -250,11 +250,8 @@ def rotvec_between(q1: np.ndarray, q0: np.ndarray) -> NDArray[np.float64]:
     """
     aw, ax, ay, az = (float(c) for c in q1)
     bw, bx, by, bz = (float(c) for c in q0)
-    # q1 ⊗ conj(q0)
-    w = aw * bw + ax * bx + ay * by + az * bz
-    x = -aw * bx + ax * bw - ay * bz + az * by
-    y = -aw * by + ax * bz + ay * bw - az * bx
-    z = -aw * bz - ax * by + ay * bx + az * bw
+    # q1 ⊗ conj(q0) (negating a factor rounds exactly as the folded signs did)
+    w, x, y, z = _hamilton(aw, ax, ay, az, bw, -bx, -by, -bz)
     if w < 0.0:
         w, x, y, z = -w, -x, -y, -z
     s = math.sqrt(x * x + y * y + z * z)
