@@ -107,6 +107,7 @@ nav:
   - API reference:
       - The library: api/index.md
       - planners: api/planners.md
+      - task: api/task.md
       - learning: api/learning.md
       - control: api/control.md
       - sim: api/sim.md

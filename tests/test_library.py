@@ -34,12 +34,12 @@ HEAVY = (
 )
 
 
-def readme_example() -> str:
+def readme_example(index: int = 0) -> str:
     text = (REPO / "README.md").read_text()
     section = text.split("## Use it as a library", 1)[1].split("\n## ", 1)[0]
     blocks = re.findall(r"```python\n(.*?)```", section, re.S)
-    assert blocks, "no python block in 'Use it as a library'"
-    return blocks[0]
+    assert len(blocks) > index, "no python block in 'Use it as a library'"
+    return blocks[index]
 
 
 @pytest.mark.slow
@@ -54,6 +54,19 @@ def test_readme_example_runs(monkeypatch, capsys) -> None:
     # done means within 3 mm of the end point (DONE_TOLERANCE)
     assert np.linalg.norm(ro.positions[-1] - model.x_end) < 3e-3  # type: ignore[attr-defined]
     assert capsys.readouterr().out.startswith("True")
+
+
+@pytest.mark.slow
+def test_readme_task_example_runs(monkeypatch, capsys) -> None:
+    """The second block (the contact task from objects) runs after the first."""
+    monkeypatch.chdir(REPO)
+    scope: dict[str, object] = {}
+    exec(compile(readme_example(0), "README.md", "exec"), scope)
+    exec(compile(readme_example(1), "README.md", "exec"), scope)
+    result = scope["result"]
+    assert result.metrics["outcome"] == "completed"  # type: ignore[attr-defined]
+    assert len(result.metrics["operator_resume_distances_m"]) == 2  # type: ignore[attr-defined]
+    assert capsys.readouterr().out.splitlines()[-1].startswith("completed")
 
 
 def test_package_docstring_example_is_the_readme_one() -> None:
