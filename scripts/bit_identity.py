@@ -88,7 +88,11 @@ def _frame_digest(df: Any) -> dict[str, str]:
 def _clean(obj: Any) -> Any:
     """JSON-ready, volatile keys dropped (nested), floats kept exactly (repr)."""
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in sorted(obj.items()) if k not in VOLATILE}
+        return {
+            k: _clean(v)
+            for k, v in sorted(obj.items())
+            if k not in VOLATILE and not k.endswith("fit_time")
+        }
     if isinstance(obj, list | tuple):
         return [_clean(v) for v in obj]
     if isinstance(obj, float):

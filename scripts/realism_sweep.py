@@ -73,7 +73,7 @@ def variants() -> dict[str, str]:
         "planner_max_rate = 15.0", "planner_max_rate = 0.0"
     )
     out["control: shared normal axis (eq. 14 as printed)"] = base.replace(
-        'normal_axis = "force"', 'normal_axis = "shared"'
+        'planner_input = "force-controlled"', 'planner_input = "measured"'
     )
     out["operator: no touch-off before the run"] = base.replace(
         "touch_off_speed = 0.005", "touch_off_speed = 0.0"

@@ -20,6 +20,9 @@ from posedyn_cli.learning.settings import DEFAULT_MAX_ANGULAR_SPEED, DEFAULT_MAX
 from posedyn_cli.ranges import Range
 from posedyn_cli.workspace import CONTROL_PERIOD
 
+#: The planner-input policies of ``[reproduce] planner_input`` (:class:`ReproduceConfig`).
+PLANNER_INPUTS = ("measured", "force-compensated", "force-controlled")
+
 Six = tuple[float, float, float, float, float, float]
 Three = tuple[float, float, float]
 
@@ -77,12 +80,11 @@ class ReproduceConfig:
         Bound on the DS's feedback rate passed to the planner, 1/s (0: none; see
         ``PoseDSPlanner``'s ``max_rate``).
     normal_axis : {"shared", "force"}
-        Who moves the tool along z_E in contact (``ContactMotion.normal_axis``):
-        planner + admittance C as eq. 14 prints it, or admittance C alone (hybrid
-        force/position selection; ``posedyn_cli.control.motion.NormalAxis``).
+        The older spelling of ``planner_input = "force-controlled"``: ``"force"`` is that
+        policy (and is refused beside ``planner_input = "force-compensated"``).
     planner_approach_speed : float
-        With ``normal_axis = "force"``: cap on the planner's speed towards the surface
-        outside execution, m/s (inf: none).
+        With ``planner_input = "force-controlled"``: cap on the planner's speed towards
+        the surface outside execution, m/s (inf: none).
     command_base : {"commanded", "measured"}
         Pose each command increment is added to: the previous command (default) or the
         measured pose as eqs. 15/18 print it (see :mod:`posedyn_cli.control.episode`).
@@ -102,11 +104,16 @@ class ReproduceConfig:
         time-indexed reference with pose feedback (the paper's form) or its velocities alone.
     offline_feedback_gain : float
         Gain of the reference playback's pose feedback, 1/s.
-    planner_input : {"measured", "force-compensated"}
-        The pose the planner is stepped from in contact: the measured pose (default), or
-        the measured pose less the force controller's correction along the tool axis (for
-        a demo recorded with another tool than the cell's; see
-        :func:`posedyn_cli.control.episode.planner_pose`).
+    planner_input : {"measured", "force-compensated", "force-controlled"}
+        The one policy for the tool axis z_E in contact, i.e. which pose the planner is
+        stepped from and who moves the tool along z_E: ``"measured"`` (default) — the
+        measured pose, and planner + admittance C share the axis as eq. 14 prints it;
+        ``"force-compensated"`` — the measured pose less the force controller's
+        correction along the tool axis (for a demo recorded with another tool than the
+        cell's; :func:`posedyn_cli.control.episode.planner_pose`); ``"force-controlled"``
+        — admittance C alone moves the tool along z_E and the planner runs on a virtual
+        position there (hybrid force/position selection,
+        :class:`posedyn_cli.control.motion.NormalAxis`).
     duration_factor, duration_margin : float
         A run ends as incomplete (its time limit) when not done within
         ``duration_factor`` × the demo duration + the scenario's interaction time +
@@ -175,8 +182,29 @@ class ReproduceConfig:
             raise ValueError("offline_playback must be 'reference' or 'feed-forward'")
         if not 0 <= self.offline_feedback_gain < math.inf:
             raise ValueError("offline_feedback_gain must be a finite number >= 0")
-        if self.planner_input not in ("measured", "force-compensated"):
-            raise ValueError("planner_input must be 'measured' or 'force-compensated'")
+        if self.planner_input not in PLANNER_INPUTS:
+            raise ValueError(
+                "planner_input must be one of " + ", ".join(f"'{p}'" for p in PLANNER_INPUTS)
+            )
+        if self.normal_axis == "force":
+            if self.planner_input == "force-compensated":
+                raise ValueError(
+                    "planner_input = 'force-compensated' and normal_axis = 'force' both "
+                    "shift the planner's input along the tool axis (the supervisor would "
+                    "read one pose, the planner another): give one policy, planner_input "
+                    "= 'force-compensated' or planner_input = 'force-controlled' (which "
+                    "normal_axis = 'force' spells in older pipelines)"
+                )
+            object.__setattr__(self, "planner_input", "force-controlled")
+        elif self.planner_input == "force-controlled":
+            object.__setattr__(self, "normal_axis", "force")
+
+    @property
+    def episode_input(self) -> str:
+        """The control loop's ``planner_input`` (:func:`posedyn_cli.control.episode.run_episode`):
+        ``"force-compensated"`` or ``"measured"`` (the force-controlled policy steps the
+        planner from its virtual position, which the contact motion gives)."""
+        return "force-compensated" if self.planner_input == "force-compensated" else "measured"
         if not self.duration_margin >= 0:
             raise ValueError("duration_margin must be >= 0")
 

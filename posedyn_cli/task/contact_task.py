@@ -380,7 +380,7 @@ def run_task(
         progress=progress,
         command_base=rs.reproduce.command_base,
         rebase_distance=rs.reproduce.rebase_distance,
-        planner_input=rs.reproduce.planner_input,
+        planner_input=rs.reproduce.episode_input,
     )
     # the last row has no command after it: repeat the last hand wrench
     while len(hand_wrench) < len(log):
