@@ -237,7 +237,9 @@ def test_the_written_pipeline_loads_in_every_stage(tmp_path: Path) -> None:
     pipeline = load_pipeline(out)
     check_pipeline(pipeline)
     assert pipeline.data["mold"]["position"] == [0.5, 0.01, 0.0]
-    assert pipeline.data["reproduce"]["control_period"] == 0.002
+    # the pipeline's one control period is [cell]'s (the template has no [reproduce] one)
+    assert pipeline.data["cell"]["control_period"] == 0.002
+    assert "control_period" not in pipeline.data["reproduce"]
 
 
 # ------------------------------------------------------------------ --mold-pose files

@@ -78,7 +78,7 @@ MAX_JOBS = 256
     "--control-period",
     type=ranged(CONTROL_PERIOD),
     default=None,
-    help="Control period, s (paper 0.02; UR e-series 0.002). Default: [reproduce].control_period.",
+    help="Control period, s (paper 0.02; UR e-series 0.002). Default: [cell].control_period.",
 )
 @click.option(
     "--progress/--no-progress",

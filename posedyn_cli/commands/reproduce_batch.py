@@ -51,7 +51,7 @@ MAX_JOBS = 256
     "--control-period",
     type=ranged(CONTROL_PERIOD),
     default=None,
-    help="Control period, s. Default: [reproduce].control_period.",
+    help="Control period, s. Default: [cell].control_period.",
 )
 @click.option(
     "--progress/--no-progress",

@@ -75,7 +75,7 @@ _FILE = click.Path(dir_okay=False, path_type=Path)
     "--control-period",
     type=ranged(CONTROL_PERIOD),
     default=None,
-    help="Control period, s. Default: [reproduce].control_period.",
+    help="Control period, s. Default: [cell].control_period.",
 )
 @click.option(
     "--scheduler",

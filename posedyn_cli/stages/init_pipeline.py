@@ -85,6 +85,14 @@ def set_key(text: str, table: str, key: str, value: str) -> str:
     return "".join(lines)
 
 
+def _has_key(text: str, table: str, key: str) -> bool:
+    """Whether ``[table]`` of TOML text sets ``key``."""
+    try:
+        return key in tomllib.loads(text).get(table, {})
+    except tomllib.TOMLDecodeError:
+        return False
+
+
 def read_template(path: Path) -> str:
     """The text of a pipeline template, checked as a whole before anything is done with it.
 
@@ -243,7 +251,9 @@ def init_pipeline(
         text = set_key(text, "mold", "rotation", _toml_list(rot, 8))
     text = set_key(text, "supervisor", "max_contact_force", f"{UR_SENSOR_FORCE:g}")
     text = set_key(text, "supervisor", "max_desired_force", f"{float(max_desired):g}")
-    text = set_key(text, "reproduce", "control_period", f"{UR_CONTROL_PERIOD:g}")
+    text = set_key(text, "cell", "control_period", f"{UR_CONTROL_PERIOD:g}")
+    if _has_key(text, "reproduce", "control_period"):  # a template with the older key
+        text = set_key(text, "reproduce", "control_period", f"{UR_CONTROL_PERIOD:g}")
     text = set_key(text, "reproduce", "planner_input", '"force-compensated"')
     text = set_key(text, "reproduce", "planner_max_linear_speed", f"{lin_cap:g}")
     text = set_key(text, "cell", "pad_stiffness", f"{RIGID_PAD_STIFFNESS:g}")
@@ -263,7 +273,7 @@ def init_pipeline(
         f"{_toml_list(rot, 5)} rad ({math.degrees(angle):.3f} deg)",
         f"[supervisor] max_contact_force = {UR_SENSOR_FORCE:g} N, max_desired_force = "
         f"{max_desired:g} N (the demo's contact force: 99th percentile {f99:.1f} N)",
-        f"[reproduce] control_period = {UR_CONTROL_PERIOD:g} s, planner_input = "
+        f"[cell] control_period = {UR_CONTROL_PERIOD:g} s; [reproduce] planner_input = "
         f"force-compensated, planner_max_linear_speed = {lin_cap:g} m/s",
         f"[cell] pad_stiffness = {RIGID_PAD_STIFFNESS:g} N/m (a near-rigid tool tip), "
         f"[control.admittance_c] damping = {damping:g} N*s/m (force loop gain "

@@ -270,7 +270,7 @@ def reproduce(
     repeats : int
         Number of seeded variations (``>= 1``); above 1 they run in parallel.
     control_period : float, optional
-        Overrides ``[reproduce].control_period``, s.
+        Overrides ``[cell].control_period``, s.
     jobs : int, optional
         Worker processes for repeats (default: the CPU count).
     progress : callable, optional

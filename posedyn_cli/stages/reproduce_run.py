@@ -56,7 +56,7 @@ class RunRequest:
     vary : bool
         Draw the ``[reproduce.variations]`` from the seed (repeats).
     control_period : float or None
-        Overrides ``[reproduce].control_period``.
+        Overrides ``[cell].control_period``.
     mold_pose : ((x, y, z), (rx, ry, rz)) or None
         The mold's pose now (m, rad), when it is not where ``[mold]`` placed it for the
         demonstrations (a re-fixtured mold, :mod:`posedyn_cli.stages.refixture`).

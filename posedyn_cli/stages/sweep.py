@@ -68,6 +68,7 @@ from posedyn_cli.stages.reproduce import (
 )
 from posedyn_cli.stages.reproduce_run import RunRequest, load_run_planner
 from posedyn_cli.task.config import load_reproduce_settings
+from posedyn_cli.task.setup import run_period
 
 SWEEP_FILE = "sweep.json"
 SWEEP_SCHEMA = "posedyn-sweep/1"
@@ -243,7 +244,7 @@ class SweepSpec:
     seed, repeats : int
         Repeat ``k`` of every point runs with seed ``seed + k``.
     control_period : float or None
-        Overrides ``[reproduce].control_period``.
+        Overrides ``[cell].control_period``.
     """
 
     pipeline: Path
@@ -444,7 +445,7 @@ def _check_point(path: Path, request: RunRequest) -> None:
     pipeline = load_checked_pipeline(path)
     settings = load_reproduce_settings(pipeline, request.scenario)
     cell = section(pipeline, "cell", CellConfig)
-    period = request.control_period or settings.reproduce.control_period
+    period = run_period(settings.reproduce, cell, request.control_period, path)
     try:
         replace(cell, control_period=float(period))
     except ValueError as exc:

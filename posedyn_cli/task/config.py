@@ -69,9 +69,11 @@ class ReproduceConfig:
 
     Attributes
     ----------
-    control_period : float
-        Period of the control loop, s (paper 0.02; the UR e-series takes 0.002); replaces
-        ``[cell].control_period`` for the run; ``--control-period`` overrides it.
+    control_period : float or None
+        The older place of the run's control period, s: a pipeline has one,
+        ``[cell].control_period`` (no key here, the default); a value here is accepted only
+        when it is the same (:func:`posedyn_cli.task.setup.run_period`).
+        ``--control-period`` runs at another.
     max_linear_speed, max_angular_speed : float
         Caps on the commanded twist of both motion controllers, m/s and rad/s.
     planner_max_linear_speed, planner_max_angular_speed : float
@@ -122,7 +124,7 @@ class ReproduceConfig:
         What ``--repeats`` varies.
     """
 
-    control_period: Annotated[float, CONTROL_PERIOD] = 0.02
+    control_period: Annotated[float | None, CONTROL_PERIOD] = None
     max_linear_speed: Annotated[float, _LINEAR_SPEED] = 0.25
     max_angular_speed: Annotated[float, _ANGULAR_SPEED] = 1.0
     planner_max_linear_speed: Annotated[float, _LINEAR_SPEED] = DEFAULT_MAX_LINEAR_SPEED
@@ -154,7 +156,7 @@ class ReproduceConfig:
     variations: VariationConfig = field(default_factory=VariationConfig)
 
     def __post_init__(self) -> None:
-        if not self.control_period > 0:
+        if self.control_period is not None and not self.control_period > 0:
             raise ValueError("control_period must be > 0")
         for name in (
             "max_linear_speed",
@@ -198,6 +200,8 @@ class ReproduceConfig:
             object.__setattr__(self, "planner_input", "force-controlled")
         elif self.planner_input == "force-controlled":
             object.__setattr__(self, "normal_axis", "force")
+        if not self.duration_margin >= 0:
+            raise ValueError("duration_margin must be >= 0")
 
     @property
     def episode_input(self) -> str:
@@ -205,8 +209,6 @@ class ReproduceConfig:
         ``"force-compensated"`` or ``"measured"`` (the force-controlled policy steps the
         planner from its virtual position, which the contact motion gives)."""
         return "force-compensated" if self.planner_input == "force-compensated" else "measured"
-        if not self.duration_margin >= 0:
-            raise ValueError("duration_margin must be >= 0")
 
 
 @dataclass(frozen=True)

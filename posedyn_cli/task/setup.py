@@ -20,10 +20,10 @@ from posedyn_cli.errors import ConfigError
 from posedyn_cli.metrics import MetricSettings
 from posedyn_cli.sim.config import CellConfig, OperatorConfig
 from posedyn_cli.sim.setup import cell_for_run, realism_from_pipeline
-from posedyn_cli.task.config import load_reproduce_settings
+from posedyn_cli.task.config import ReproduceConfig, load_reproduce_settings
 from posedyn_cli.task.contact_task import TaskSettings
 
-__all__ = ["cell_config", "load_task_settings", "simulated_cell", "task_settings_of"]
+__all__ = ["cell_config", "load_task_settings", "run_period", "simulated_cell", "task_settings_of"]
 
 
 def cell_config(pipeline: Any, period: float, source: str | Path | None = None) -> CellConfig:
@@ -39,6 +39,37 @@ def cell_config(pipeline: Any, period: float, source: str | Path | None = None) 
         ) from None
 
 
+def run_period(
+    reproduce: ReproduceConfig,
+    cell: CellConfig,
+    override: float | None = None,
+    source: str | Path | None = None,
+) -> float:
+    """The run's control period, s: ``override`` (``--control-period``) if given, else
+    ``[cell].control_period``, the pipeline's one period (the demos are recorded and the
+    runs are controlled at it).
+
+    Raises
+    ------
+    ConfigError
+        ``[reproduce] control_period`` (the older place of the key) given and not the same
+        as ``[cell]``'s: the two would contradict each other.
+    """
+    if override:
+        return float(override)
+    older = reproduce.control_period
+    if older is not None and older != cell.control_period:
+        raise ConfigError(
+            f"[reproduce] control_period = {older:g} s and [cell] control_period = "
+            f"{cell.control_period:g} s: a pipeline has one control period, [cell] "
+            "control_period (the demos are recorded and the runs are controlled at it); "
+            "remove [reproduce] control_period, or run at another period with "
+            "--control-period",
+            source,
+        )
+    return float(cell.control_period)
+
+
 def load_task_settings(
     pipeline_path: str | Path, scenario: str, control_period: float | None = None
 ) -> TaskSettings:
@@ -51,7 +82,7 @@ def load_task_settings(
     scenario : str
         A ``[scenarios.NAME]`` table.
     control_period : float, optional
-        Overrides ``[reproduce].control_period``, s.
+        Overrides ``[cell].control_period``, s.
 
     Raises
     ------
@@ -67,7 +98,8 @@ def task_settings_of(
     """The :class:`TaskSettings` of a loaded pipeline's scenario (see
     :func:`load_task_settings`)."""
     settings = load_reproduce_settings(pipeline, scenario)
-    period = float(control_period or settings.reproduce.control_period)
+    base = section(pipeline, "cell", CellConfig)
+    period = run_period(settings.reproduce, base, control_period, pipeline.path)
     cell = cell_config(pipeline, period, pipeline.path)
     realism = realism_from_pipeline(pipeline)
     op = realism.operator if realism is not None else None
