@@ -69,6 +69,7 @@ nav:
       - Demos of many strokes: strokes.md
       - Sweeps on a cluster: sweeps.md
       - File contracts: file-contracts.md
+      - The shipped pipelines: pipelines.md
       - Physical ranges: ranges.md
   - Results:
       - Results: results.md
