@@ -87,6 +87,7 @@ nav:
           - Switches on paper.toml: results/switches-paper.md
           - Switches on realistic.toml: results/switches-realistic.md
           - Tasks of many strokes: results/stroke-tasks.md
+          - What each pipeline adds: results/pipeline-keys.md
           - Ideal vs realistic vs paper: results/realistic-table.md
           - Realistic cell, compare: results/realistic-comparison.md
           - Realistic cell, position loop: results/realistic-loop.md
