@@ -89,25 +89,13 @@ class _Playback:
         return float(self.fz[min(int(round(demo_index)), len(self.fz) - 1)])
 
 
-class _ToyMethod:
+class _ToyMethod(planners.NothingToPrepare):
     name = "toy"
     model_kinds: tuple[str, ...] = ()
     own_interaction_gains = False
     fit_options: tuple[str, ...] = ()
     error_kind = "reproduction"
     distinct_end = False
-
-    def fit_settings(self, **options: Any) -> None:
-        return None
-
-    def prepare(self, announce: Any = None) -> float:
-        return 0.0
-
-    def warning(self, demo: Trajectory) -> str | None:
-        return None
-
-    def step_compile_note(self) -> str | None:
-        return None
 
     def fit(self, demo: Trajectory, settings: Any = None, path: Any = None) -> Trajectory:
         return demo

@@ -19,9 +19,10 @@ from __future__ import annotations
 from importlib import import_module
 
 from posedyn_cli.errors import ConfigError
-from posedyn_cli.planners.method import PlannerMethod, RunOptions
+from posedyn_cli.planners.method import NothingToPrepare, PlannerMethod, RunOptions
 
 __all__ = [
+    "NothingToPrepare",
     "PlannerMethod",
     "RunOptions",
     "fitting_names",

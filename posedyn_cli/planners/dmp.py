@@ -11,12 +11,12 @@ from posedyn_cli.interfaces.planner import Planner
 from posedyn_cli.io.model_file import ModelFile
 from posedyn_cli.io.trajectory import Trajectory
 from posedyn_cli.learning.settings import DmpSettings
-from posedyn_cli.planners.method import RunOptions, given
+from posedyn_cli.planners.method import NothingToPrepare, RunOptions, given
 
 __all__ = ["DMP", "DmpMethod"]
 
 
-class DmpMethod:
+class DmpMethod(NothingToPrepare):
     """The DMP: ``fit`` is :func:`~posedyn_cli.learning.dmp_fit.fit_dmp` (the variant in the
     :class:`~posedyn_cli.learning.settings.DmpSettings`), the planner a
     :class:`~posedyn_cli.learning.dmp_planner.DmpPlanner`; its interaction runs take the
@@ -43,18 +43,6 @@ class DmpMethod:
             )
         except ValueError as exc:
             raise ConfigError(f"fit settings: {exc}") from None
-
-    def prepare(self, announce: Any = None) -> float:
-        """Nothing to compile."""
-        return 0.0
-
-    def step_compile_note(self) -> str | None:
-        """None: nothing to compile."""
-        return None
-
-    def warning(self, demo: Trajectory) -> str | None:
-        """None: the DMP is time-indexed and takes a demo of many strokes whole."""
-        return None
 
     def fit(
         self, demo: Trajectory, settings: DmpSettings | None = None, path: str | Path | None = None

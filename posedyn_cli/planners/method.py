@@ -12,7 +12,7 @@ if TYPE_CHECKING:  # this module stays light: the registry is read for --help
     from posedyn_cli.io.model_file import ModelFile
     from posedyn_cli.io.trajectory import Trajectory
 
-__all__ = ["PlannerMethod", "RunOptions", "given"]
+__all__ = ["NothingToPrepare", "PlannerMethod", "RunOptions", "given"]
 
 
 def given(**values: Any) -> dict[str, Any]:
@@ -125,3 +125,24 @@ class PlannerMethod(Protocol):
     def run_name(self, model: Any) -> str:
         """The planner's name in a run's files (``ds``, ``dmp``, ``dmp-cartesian``, …)."""
         ...
+
+
+class NothingToPrepare:
+    """The defaults of a method with no settings, no kernels to compile and no demo it
+    cannot follow (a base class for :class:`PlannerMethod` implementations)."""
+
+    def fit_settings(self, **options: Any) -> Any:
+        """None: no settings."""
+        return None
+
+    def prepare(self, announce: Any = None) -> float:
+        """Nothing to compile."""
+        return 0.0
+
+    def step_compile_note(self) -> str | None:
+        """None: nothing to compile."""
+        return None
+
+    def warning(self, demo: Trajectory) -> str | None:
+        """None: it follows any demo."""
+        return None

@@ -10,12 +10,12 @@ from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.interfaces.planner import Planner
 from posedyn_cli.io.model_file import ModelFile
 from posedyn_cli.io.trajectory import Trajectory
-from posedyn_cli.planners.method import RunOptions
+from posedyn_cli.planners.method import NothingToPrepare, RunOptions
 
 __all__ = ["OFFLINE", "OfflineMethod"]
 
 
-class OfflineMethod:
+class OfflineMethod(NothingToPrepare):
     """The offline playback: its "model" is the demo (``fit`` returns it), the planner an
     :class:`~posedyn_cli.learning.playback.OfflinePlanner` in the run's playback mode."""
 
@@ -25,22 +25,6 @@ class OfflineMethod:
     fit_options: tuple[str, ...] = ()
     error_kind: str = "reproduction"
     distinct_end: bool = False
-
-    def fit_settings(self, **options: Any) -> None:
-        """None: the playback has no settings to fit."""
-        return None
-
-    def prepare(self, announce: Any = None) -> float:
-        """Nothing to compile."""
-        return 0.0
-
-    def step_compile_note(self) -> str | None:
-        """None: nothing to compile."""
-        return None
-
-    def warning(self, demo: Trajectory) -> str | None:
-        """None: the playback follows any demo in time."""
-        return None
 
     def fit(self, demo: Trajectory, settings: Any = None, path: str | Path | None = None) -> Any:
         """The demo itself: the playback needs nothing fitted."""

@@ -23,6 +23,7 @@ before the first good one take the first good direction. Positions stay the demo
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -194,16 +195,31 @@ def motion_directions(
     src = np.where(good, np.arange(len(t)), -1)
     src = np.maximum.accumulate(src)
     src[src < 0] = int(np.argmax(good))
-    direction = tangent_component(vt[src] / speed[src, None], normals)
-    norm = np.linalg.norm(direction, axis=1)
+    direction = _unit_on_tangent(
+        vt[src] / speed[src, None],
+        normals,
+        lambda i: (
+            f"row {i}: the direction kept from row {src[i]} is normal to the surface "
+            "here (the tool stood still while the surface turned by 90 degrees)"
+        ),
+        source,
+    )
+    return direction, ~good
+
+
+def _unit_on_tangent(
+    directions: NDArray[np.float64],
+    normals: NDArray[np.float64],
+    problem: Callable[[int], str],
+    source: str | Path | None,
+) -> NDArray[np.float64]:
+    """``directions`` projected on the tangent planes and normalised; a DataError with
+    ``problem(row)`` where one is normal to its plane (nothing left to normalise)."""
+    projected = tangent_component(directions, normals)
+    norm = np.linalg.norm(projected, axis=1)
     if np.any(norm < 1e-6):
-        i = int(np.argmax(norm < 1e-6))
-        raise DataError(
-            f"row {i}: the direction kept from row {src[i]} is normal to the surface here "
-            "(the tool stood still while the surface turned by 90 degrees)",
-            source,
-        )
-    return direction / norm[:, None], ~good
+        raise DataError(problem(int(np.argmax(norm < 1e-6))), source)
+    return np.asarray(projected / norm[:, None], dtype=np.float64)
 
 
 def fixed_heading(
@@ -231,16 +247,15 @@ def fixed_heading(
     DataError
         The surface turns so far that the first direction is normal to it somewhere.
     """
-    heading = tangent_component(np.broadcast_to(directions[0], directions.shape), normals)
-    norm = np.linalg.norm(heading, axis=1)
-    if np.any(norm < 1e-6):
-        i = int(np.argmax(norm < 1e-6))
-        raise DataError(
-            f"row {i}: the demo's first direction of motion is normal to the surface here "
-            '([normals] heading = "fixed" needs a surface that turns by less than 90 degrees)',
-            source,
-        )
-    return np.asarray(heading / norm[:, None], dtype=np.float64)
+    return _unit_on_tangent(
+        np.broadcast_to(directions[0], directions.shape),
+        normals,
+        lambda i: (
+            f"row {i}: the demo's first direction of motion is normal to the surface "
+            'here ([normals] heading = "fixed" needs a surface that turns by less than 90 degrees)'
+        ),
+        source,
+    )
 
 
 @writes_outputs("output")
