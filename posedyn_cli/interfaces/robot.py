@@ -18,7 +18,7 @@ the tool on the mold) is the negative of the outer reading moved to {E}: pressin
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -91,4 +91,42 @@ class Robot(Protocol):
         A simulated robot advances its physics by one control period; a real one blocks
         until the next cycle of its command interface.
         """
+        ...
+
+
+@runtime_checkable
+class SimulatedRobot(Protocol):
+    """A robot the task can set up itself (the MuJoCo cell): put it at a pose and time,
+    set its sensor noise and friction, give it the operator's hand."""
+
+    tool: ToolGeometry
+    control_period: float
+
+    def read(self) -> RobotState:
+        """The current state."""
+        ...
+
+    def command(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """Command a tool-tip pose and advance one control period."""
+        ...
+
+    def reset(self, position: np.ndarray, quaternion: np.ndarray, time: float = 0.0) -> None:
+        """Put the arm at a tool-tip pose at rest, the clock at ``time`` s."""
+        ...
+
+    def set_noise(self, force: float, torque: float, seed: int | None = None) -> None:
+        """Sensor noise (N, N·m RMS), seeded."""
+        ...
+
+    def set_friction(self, mu: float) -> None:
+        """The tip/mold friction coefficient."""
+        ...
+
+    def set_hand(self, hand: Any) -> None:
+        """The operator's hand (None: no hand)."""
+        ...
+
+    @property
+    def hand_wrench(self) -> np.ndarray:
+        """The wrench the hand applied in the last period ({B}, at the handle)."""
         ...

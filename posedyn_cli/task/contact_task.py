@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Protocol, runtime_checkable
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -40,7 +40,7 @@ from posedyn_cli.errors import ConfigError, DataError, SimulationError
 from posedyn_cli.geometry.quaternion import rotation_matrix
 from posedyn_cli.interfaces.events import Event
 from posedyn_cli.interfaces.planner import Planner
-from posedyn_cli.interfaces.robot import Robot, RobotState
+from posedyn_cli.interfaces.robot import Robot, RobotState, SimulatedRobot
 from posedyn_cli.interfaces.subtask import SUBTASK_NAMES, Subtask
 from posedyn_cli.io.run_dir import events_frame
 from posedyn_cli.io.trajectory import Trajectory
@@ -67,44 +67,6 @@ __all__ = [
     "stroke_events",
     "task_strokes",
 ]
-
-
-@runtime_checkable
-class SimulatedRobot(Protocol):
-    """A robot the task can set up itself (the MuJoCo cell): put it at a pose and time,
-    set its sensor noise and friction, give it the operator's hand."""
-
-    tool: Any
-    control_period: float
-
-    def read(self) -> RobotState:
-        """The current state."""
-        ...
-
-    def command(self, position: np.ndarray, quaternion: np.ndarray) -> None:
-        """Command a tool-tip pose and advance one control period."""
-        ...
-
-    def reset(self, position: np.ndarray, quaternion: np.ndarray, time: float = 0.0) -> None:
-        """Put the arm at a tool-tip pose at rest, the clock at ``time`` s."""
-        ...
-
-    def set_noise(self, force: float, torque: float, seed: int | None = None) -> None:
-        """Sensor noise (N, N·m RMS), seeded."""
-        ...
-
-    def set_friction(self, mu: float) -> None:
-        """The tip/mold friction coefficient."""
-        ...
-
-    def set_hand(self, hand: Any) -> None:
-        """The operator's hand (None: no hand)."""
-        ...
-
-    @property
-    def hand_wrench(self) -> np.ndarray:
-        """The wrench the hand applied in the last period ({B}, at the handle)."""
-        ...
 
 
 @dataclass(frozen=True)
@@ -303,11 +265,11 @@ def run_task(
     rs = settings.reproduce
     period = float(settings.period)
     facts = {**plan.facts, **(facts or {})}
-    sim = isinstance(robot, SimulatedRobot)
-    if sim:
-        robot.set_noise(facts["noise_force"], facts["noise_torque"], seed=seed)  # type: ignore[attr-defined]
-        robot.set_friction(facts["friction"])  # type: ignore[attr-defined]
-        robot.set_hand(plan.hand if plan.specs else None)  # type: ignore[attr-defined]
+    cell = robot if isinstance(robot, SimulatedRobot) else None
+    if cell is not None:
+        cell.set_noise(facts["noise_force"], facts["noise_torque"], seed=seed)
+        cell.set_friction(facts["friction"])
+        cell.set_hand(plan.hand if plan.specs else None)
     elif plan.specs:
         raise ConfigError(
             f"[scenarios.{settings.scenario_name}] has a simulated operator's interactions: "
@@ -316,9 +278,9 @@ def run_task(
         )
     start_p, start_q = start_pose(demo, rs.scenario)
     n_settle = int(round(rs.scenario.settle_time / period))
-    if sim and settings.touch_off_speed > 0 and rs.scenario.in_contact:
+    if cell is not None and settings.touch_off_speed > 0 and rs.scenario.in_contact:
         start_p = touch_off(
-            robot,
+            cell,
             start_p,
             start_q,
             settings.touch_off_speed,
@@ -329,8 +291,8 @@ def run_task(
         facts["touch_off_mm"] = float(
             1000 * (start_p - demo.positions[0]) @ rotation_matrix(start_q)[:, 2]
         )
-    if sim:
-        _settle(robot, start_p, start_q, n_settle, period, settings, source)
+    if cell is not None:
+        _settle(cell, start_p, start_q, n_settle, period, settings, source)
 
     sp = rs.supervisor
     # the run starts in execute only where the tool presses on the surface: a demo whose
@@ -367,7 +329,7 @@ def run_task(
     def each_period(t: float, state: RobotState) -> None:
         if hook is not None:
             hook(t, state)
-        hand_wrench.append(robot.hand_wrench if sim else np.zeros(6))  # type: ignore[attr-defined]
+        hand_wrench.append(cell.hand_wrench if cell is not None else np.zeros(6))
 
     # one throw-away step compiles a JIT planner outside the timed loop (reset restarts it)
     planner.reset(start_p, start_q)
@@ -384,13 +346,13 @@ def run_task(
     )
     # the last row has no command after it: repeat the last hand wrench
     while len(hand_wrench) < len(log):
-        hand_wrench.append(robot.hand_wrench if sim else np.zeros(6))  # type: ignore[attr-defined]
+        hand_wrench.append(cell.hand_wrench if cell is not None else np.zeros(6))
     run_df = run_table(log, np.asarray(hand_wrench))
     return _measured(run_df, log, demo, settings, plan, supervisor, facts)
 
 
 def _settle(
-    robot: Any,
+    robot: SimulatedRobot,
     start_p: np.ndarray,
     start_q: np.ndarray,
     n_settle: int,

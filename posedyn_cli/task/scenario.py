@@ -18,7 +18,7 @@ import numpy as np
 from posedyn_cli.control.sensing import contact_wrench
 from posedyn_cli.errors import DataError, SimulationError
 from posedyn_cli.geometry.quaternion import quat_from_rotvec, quat_mul, rotation_matrix
-from posedyn_cli.interfaces.robot import Robot
+from posedyn_cli.interfaces.robot import SimulatedRobot
 from posedyn_cli.io.trajectory import Trajectory
 from posedyn_cli.task.config import InteractionSpec, ReproduceSettings, ScenarioConfig
 
@@ -119,7 +119,7 @@ def pull_directions(
 
 
 def touch_off(
-    robot: Robot,
+    robot: SimulatedRobot,
     start_p: np.ndarray,
     start_q: np.ndarray,
     speed: float,
@@ -144,7 +144,7 @@ def touch_off(
     z_axis = rotation_matrix(start_q)[:, 2]
     p = np.asarray(start_p, float) - 0.5 * max_travel * z_axis
     try:
-        robot.reset(p, start_q)  # type: ignore[attr-defined]
+        robot.reset(p, start_q)
         for _ in range(int(math.ceil(max_travel / (speed * period)))):
             state = robot.read()
             if float(contact_wrench(state, robot.tool)[2]) >= contact_force:
