@@ -13,7 +13,8 @@ files and options, calls these and writes the run directory.
 
 The robot is anything with the :class:`~posedyn_cli.interfaces.robot.Robot` surface; a
 scenario with a simulated operator, or the cell's noise and friction, needs a
-:class:`SimulatedRobot` (the MuJoCo cell, :class:`posedyn_cli.sim.cell.Cell`).
+:class:`~posedyn_cli.interfaces.robot.SimulatedRobot` (the MuJoCo cell,
+:class:`posedyn_cli.sim.cell.Cell`).
 """
 
 from __future__ import annotations
