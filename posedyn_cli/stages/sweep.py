@@ -49,7 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from posedyn_cli.config import PipelineFile, section
+from posedyn_cli.config import PipelineFile
 from posedyn_cli.errors import ConfigError, DataError, PosedynError
 from posedyn_cli.io.atomic import atomic_path, clean_stale
 from posedyn_cli.io.markers import OUTPUT_MARKER, write_output_marker
@@ -58,8 +58,6 @@ from posedyn_cli.io.provenance import package_sha256
 from posedyn_cli.io.run_dir import METRICS_FILE, file_sha256
 from posedyn_cli.io.toml_write import dumps
 from posedyn_cli.io.trajectory import read_trajectory
-from posedyn_cli.metrics import MetricSettings
-from posedyn_cli.sim.config import CellConfig, OperatorConfig
 from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 from posedyn_cli.stages.reproduce import (
     check_request,
@@ -68,7 +66,7 @@ from posedyn_cli.stages.reproduce import (
 )
 from posedyn_cli.stages.reproduce_run import RunRequest, load_run_planner
 from posedyn_cli.task.config import load_reproduce_settings
-from posedyn_cli.task.setup import run_period
+from posedyn_cli.task.setup import task_settings_of
 
 SWEEP_FILE = "sweep.json"
 SWEEP_SCHEMA = "posedyn-sweep/1"
@@ -441,20 +439,9 @@ def _finished(
 
 
 def _check_point(path: Path, request: RunRequest) -> None:
-    """The checks ``reproduce`` makes before it runs, on a point's pipeline."""
-    pipeline = load_checked_pipeline(path)
-    settings = load_reproduce_settings(pipeline, request.scenario)
-    cell = section(pipeline, "cell", CellConfig)
-    period = run_period(settings.reproduce, cell, request.control_period, path)
-    try:
-        replace(cell, control_period=float(period))
-    except ValueError as exc:
-        raise ConfigError(
-            f"control period {period} s does not fit [cell].timestep {cell.timestep} s ({exc})",
-            path,
-        ) from None
-    section(pipeline, "operator", OperatorConfig)
-    section(pipeline, "metrics", MetricSettings, required=False)
+    """The checks ``reproduce`` makes before it runs, on a point's pipeline: every table,
+    the scenario, the control period against the physics step (the task's settings)."""
+    task_settings_of(load_checked_pipeline(path), request.scenario, request.control_period)
 
 
 @contextmanager

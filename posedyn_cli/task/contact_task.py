@@ -167,7 +167,6 @@ def plan_task(
     duration = float(demo.t[-1] - demo.t[0])
     noise, friction = settings.noise, settings.friction
     facts, specs = draw_variations(rs, noise[0], noise[1], friction, duration, seed, vary)
-    facts = dict(facts)
     specs = pull_directions(specs, list(settings.pull_azimuths_deg), seed, facts)
     max_duration = (
         rs.reproduce.duration_factor * duration
