@@ -72,7 +72,7 @@ venv: $(STAMP)
 # or pyproject.toml makes the venv anew, so no package of an older lock lingers.
 LOCK        := requirements/lock.txt
 LOCK_INPUTS := pyproject.toml requirements/tools.in requirements/pins.in
-LOCK_EXTRAS := --extra test --extra sweep --extra mutate
+LOCK_EXTRAS := --extra test --extra sweep --extra mutate --extra robot
 
 $(STAMP): pyproject.toml $(LOCK)
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else \
