@@ -41,16 +41,23 @@ class Switch:
     key: str
     on: Any
     off: Any
+    planner: str = "ds"
 
 
 SWITCHES = (
     Switch("command base", "reproduce.command_base", "commanded", "measured"),
-    Switch("eq. 17 discretisation", "control.admittance_c.discretisation", "implicit", "explicit"),
+    Switch(
+        "eq. 17 discretisation",
+        "control.admittance_c.discretisation",
+        "implicit",
+        "explicit-correction",
+    ),
     Switch("resume gate", "reproduce.resume_gate", pt.ABSENT, 0.0),
     Switch("release dwell", "supervisor.release_dwell", 0.4, 0.0),
     Switch("reach force floor", "supervisor.reach_force_floor", 4.5, 0.0),
     Switch("planner speed caps", "reproduce.planner_speed_caps", True, False),
     Switch("controller speed caps", "reproduce.controller_speed_caps", True, False),
+    Switch("offline playback", "reproduce.offline_playback", "reference", "printed", "offline"),
 )
 SCENARIOS = ("nominal", "interaction")
 
@@ -71,14 +78,22 @@ def _fmt(v: float, digits: int) -> str:
 
 
 def measure(
-    pipeline: Path, build: Path, scenario: str, repeats: int, jobs: int, out: Path
+    pipeline: Path,
+    build: Path,
+    scenario: str,
+    repeats: int,
+    jobs: int,
+    out: Path,
+    planner: str = "ds",
 ) -> dict[str, float]:
-    """Run the DS on one scenario and average the figures of the table over the repeats."""
+    """Run a planner (the DS, or the DMP or the offline playback for a switch of theirs) on
+    one scenario and average the figures of the table over the repeats."""
+    model = {"ds": "model-ds.npz", "dmp": "model-dmp.npz"}.get(planner)
     res = reproduce(
         pipeline,
         build / "demo2.parquet",
-        build / "model-ds.npz",
-        "ds",
+        None if model is None else build / model,
+        planner,
         scenario,
         out,
         seed=1,
@@ -192,17 +207,26 @@ def main(argv: list[str] | None = None) -> int:
                 + ", ".join(f"{s.name} {state(base, s)}" for s in SWITCHES)
                 + ")",
                 base,
+                "ds",
             )
         ]
         for sw in chosen:
             now = state(base, sw)
             flipped = pt.with_value(base, sw.key, sw.off if now == "on" else sw.on)
-            configs.append((f"{sw.name} {'off' if now == 'on' else 'on'} (only)", flipped))
-        for k, (label, data) in enumerate(configs):
+            who = "" if sw.planner == "ds" else f", {sw.planner}"
+            label = f"{sw.name} {'off' if now == 'on' else 'on'} (only{who})"
+            configs.append((label, flipped, sw.planner))
+        for k, (label, data, planner) in enumerate(configs):
             path = pt.write(data, Path(tmp) / f"config-{k}.toml")
             cells = {
                 sc: measure(
-                    path, args.build, sc, args.repeats, args.jobs, Path(tmp) / f"runs-{k}-{sc}"
+                    path,
+                    args.build,
+                    sc,
+                    args.repeats,
+                    args.jobs,
+                    Path(tmp) / f"runs-{k}-{sc}",
+                    planner,
                 )
                 for sc in SCENARIOS
             }

@@ -747,10 +747,14 @@ def test_abort_events_carry_the_reason() -> None:
     assert s.events[-1].reason == "joint limit"
 
 
-def test_admittance_c_explicit_step_as_printed() -> None:
+def test_admittance_c_explicit_correction_step() -> None:
     c = AdmittanceC(
         AdmittanceCParams(
-            mass=2.0, damping=4.0, stiffness=50.0, max_speed=1.0, discretisation="explicit"
+            mass=2.0,
+            damping=4.0,
+            stiffness=50.0,
+            max_speed=1.0,
+            discretisation="explicit-correction",
         )
     )
     # ë = (Δf − b ė − k e) / m, ė ← ė + dt ë, e ← e + dt ė
@@ -759,8 +763,13 @@ def test_admittance_c_explicit_step_as_printed() -> None:
     assert c.error == pytest.approx(e1, rel=1e-12)
     expected = 0.05 + 0.1 * (1.0 - 4.0 * 0.05 - 50.0 * e1) / 2.0
     assert c.update(1.0, 0.1) == pytest.approx(expected, rel=1e-12)
-    with pytest.raises(ValueError, match="^discretisation must be 'implicit' or 'explicit'$"):
+    with pytest.raises(
+        ValueError,
+        match="^discretisation must be one of implicit, explicit-correction, printed$",
+    ):
         AdmittanceCParams(discretisation="trapezoidal")
+    with pytest.raises(ValueError, match="^discretisation 'explicit' was split: "):
+        AdmittanceCParams(discretisation="explicit")
 
 
 def test_a_non_finite_demo_index_is_named() -> None:

@@ -104,8 +104,8 @@ def test_movement_primitives_private_step_is_pinned() -> None:
 
 
 # ---------------------------------------------------------------- controller switches
-def test_explicit_eq17_step_is_explicit_euler_and_rings_at_the_paper_gains() -> None:
-    p = AdmittanceCParams(discretisation="explicit")  # m 1, b 80, k 10
+def test_explicit_correction_step_is_explicit_euler_and_rings_at_the_paper_gains() -> None:
+    p = AdmittanceCParams(discretisation="explicit-correction")  # m 1, b 80, k 10
     c = AdmittanceC(p, capped=False)
     c.rate, c.error = 0.01, 0.0
     r1 = c.update(0.0, 0.02)
@@ -115,7 +115,7 @@ def test_explicit_eq17_step_is_explicit_euler_and_rings_at_the_paper_gains() -> 
     r2 = c.update(2.0, 0.02)
     assert r2 == pytest.approx(r1 + 0.02 * (2.0 - 80.0 * r1 - 10.0 * e1))
     # same steady state as the implicit step: k_f e = Δf, ė = 0
-    for disc in ("explicit", "implicit"):
+    for disc in ("explicit-correction", "implicit"):
         a = AdmittanceC(AdmittanceCParams(discretisation=disc), capped=False)
         for _ in range(20000):
             a.update(1.0, 0.02)
@@ -205,13 +205,16 @@ def test_paper_pipeline_turns_every_switch_off_and_layup_every_switch_on() -> No
     for sw in switch_table.SWITCHES:
         assert switch_table.state(layup, sw) == "on", sw.name
         assert switch_table.state(paper, sw) == "off", sw.name
-    # and they differ in nothing else
+    # and they differ in nothing else but the plant: paper mode runs the UR plant (the
+    # [realism] tables), the project's pipeline the ideal cell
+    assert "realism" in paper and "realism" not in layup
+    paper = {k: v for k, v in paper.items() if k != "realism"}
     for sw in switch_table.SWITCHES:
         paper = pipeline_toml.with_value(paper, sw.key, pipeline_toml.get(layup, sw.key))
     assert paper == layup
     settings = load_reproduce_settings(load_pipeline(REPO / "pipelines" / "paper.toml"), "nominal")
     assert settings.reproduce.command_base == "measured"
-    assert settings.admittance_c.discretisation == "explicit"
+    assert settings.admittance_c.discretisation == "explicit-correction"
     assert settings.reproduce.resume_gate == 0.0
 
 

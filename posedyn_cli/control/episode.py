@@ -50,7 +50,7 @@ from posedyn_cli.errors import SimulationError
 from posedyn_cli.geometry.quaternion import rotation_matrix, tool_axis
 from posedyn_cli.geometry.vector import norm
 from posedyn_cli.interfaces.events import Event
-from posedyn_cli.interfaces.planner import Planner, PlannerStep
+from posedyn_cli.interfaces.planner import Planner, PlannerStep, ReferencePlanner
 from posedyn_cli.interfaces.robot import Robot, RobotState
 from posedyn_cli.interfaces.subtask import Subtask
 
@@ -146,7 +146,10 @@ def run_episode(
     robot : Robot
         The arm (simulated or real); its ``control_period`` is the loop period.
     planner : Planner
-        DS, DMP or offline playback; reset at the first measured pose.
+        DS, DMP or offline playback; reset at the first measured pose. A
+        :class:`~posedyn_cli.interfaces.planner.ReferencePlanner` whose
+        ``commands_reference`` is true is the reference of a classic admittance loop: the
+        command starts at its reference and is never re-based (``command_base`` unused).
     controllers : EpisodeControllers
         Motion controllers and the supervisor (its ``initial`` subtask is where the run
         starts).
@@ -186,6 +189,14 @@ def run_episode(
     contact.reset()
     interaction.reset()
     base_p, base_q = np.array(state.position, float), np.array(state.quaternion, float)
+    # a reference-trajectory planner (the paper's offline experiment): the command starts at
+    # the reference and the step's velocity is added to the previous command, never re-based
+    commands_reference = isinstance(planner, ReferencePlanner) and planner.commands_reference
+    if commands_reference:
+        assert isinstance(planner, ReferencePlanner)
+        base_p, base_q = planner.reference_start()
+    # the previous command (position, linear velocity), for eq. 17 as printed
+    last_cmd_p, last_cmd_v = base_p.copy(), np.zeros(3)
     last_index = 0.0
     last_stroke: int | None = None
     warm_up_kernels()
@@ -232,12 +243,13 @@ def run_episode(
         active = before if finished else sub
         alpha = sup.alpha_for(active)
         fd = sup.desired_force_for(active, planner.desired_force(step.demo_index))
-        if (
+        if not commands_reference and (
             command_base == "measured"
             or sub != before
             or norm(base_p - state.position) > rebase_distance
         ):
             base_p, base_q = np.array(state.position, float), np.array(state.quaternion, float)
+        contact.observe(state.position, state.quaternion, last_cmd_p, last_cmd_v, dt)
         if finished:
             cmd_p, cmd_q, dvz = state.position, state.quaternion, 0.0
         elif sub == INTERACT:
@@ -294,6 +306,8 @@ def run_episode(
         if hook is not None:
             hook(t, state)
         base_p, base_q = np.array(cmd_p, float), np.array(cmd_q, float)
+        last_cmd_p = base_p
+        last_cmd_v = cmd.linear_velocity if not finished else np.zeros(3)
         try:
             robot.command(cmd_p, cmd_q)
             state = robot.read()

@@ -9,46 +9,44 @@ with ``f_d`` the desired normal force of eq. 13 and ``f_e`` the measured contact
 (positive when pressing). The output ``ė`` is the correction speed ``Δv_z`` that eq. 14
 adds to the planner's velocity along z_E.
 
-How eq. 17 is discretised here, and why
----------------------------------------
+Three steps of eq. 16 (``[control.admittance_c] discretisation``)
+-----------------------------------------------------------------
 Eq. 17 as printed writes the commanded z speed and acceleration as::
 
     ẋ_cz(k) = ẍ_cz(k) dt + ẋ_e(k)
     ẍ_cz(k) = (Δf(k) − b_f [ẋ_c(k−1) − ẋ_e(k)] − k_f [x_c(k−1) − x_e(k)]) / m_f + ẍ_e(k)
 
-i.e. eq. 16 on ``e = x_c − x_e`` with the error rate and error of the previous command
-against the current ``x_e`` and an explicit Euler step of ``ë``. Two readings of ``x_e``:
+with ``x_c, ẋ_c`` the z components in {E} of the commanded position and velocity and
+``x_e, ẋ_e, ẍ_e`` the z position, velocity and acceleration of the end-effector in {E}.
 
-* the *measured* tool z (its velocity and acceleration by finite differences). On a
-  position-servoed arm that tracks its command, ``x_c(k−1) − x_e(k)`` is only the servo
-  lag, the k_f and b_f terms act on that lag, and ``ẍ_e`` (a second finite difference,
-  noise × 1/dt²) turns the velocity update into an extrapolation
-  ``v(k) ≈ 2 v(k−1) − v(k−2) + dt Δf / m_f``: a double integrator of the force error,
-  unstable against a stiff surface. We do not use this reading.
-* the *planned* motion (the planner alone, which eq. 14 adds separately as ``v_B``): then
-  ``x_c − x_e`` is the accumulated correction ``e = Σ Δv_z dt``, ``ẋ_c − ẋ_e = ė``, the
-  planner's ``ẋ_e, ẍ_e`` cancel from the error dynamics, and eq. 17 is eq. 16 on ``e``.
-  This is the reading implemented.
+``"printed"`` — eq. 17 as printed, on the *measured* tool. ``x_e`` is the measured tip
+position projected on the measured tool axis z_E; ``ẋ_e`` and ``ẍ_e`` are the first and
+second backward differences of the measured position (each through a first-order low-pass
+of ``derivative_cutoff`` Hz, the filtering a controller reading encoder positions at the
+control rate needs against the noise a second difference multiplies by 1/dt²; 0: raw
+differences), projected on z_E; ``x_c(k−1)`` and ``ẋ_c(k−1)`` are the previous command's
+position and commanded linear velocity, projected on the present z_E
+(:class:`MeasuredMotion`). On a servo that tracks its command, ``x_c(k−1) − x_e(k)`` is
+only the servo lag and ``ẍ_e`` makes the velocity update close to
+``2 v(k−1) − v(k−2) + dt Δf / m_f``, a double integrator of the force error.
 
-The step itself: eq. 17 is explicit Euler, whose damping factor per step is
-``1 − dt b_f / m_f``; with the paper's values (dt = 0.02 s, b_f = 80, m_f = 1) that is
-−0.6, so the correction speed would flip sign every period. We take the implicit
-(backward) Euler step of the same equation, stable for any dt and with the same steady
-state (``ė = 0, k_f e = Δf``)::
-
-    ė(k) = (m_f ė(k−1) / dt + Δf(k) − k_f e(k−1)) / (m_f / dt + b_f + k_f dt)
-    e(k) = e(k−1) + dt ė(k)
-
-``[control.admittance_c] discretisation = "explicit"`` takes eq. 17's own explicit Euler
-step instead (``pipelines/paper.toml``)::
+``"explicit-correction"`` — explicit Euler of eq. 16 on admittance C's own accumulated
+correction ``e = Σ Δv_z dt`` (``x_e`` read as the *planned* motion, so that ``x_c − x_e``
+is the correction and the planner's ``ẋ_e, ẍ_e`` cancel)::
 
     ë(k) = (Δf(k) − b_f ė(k−1) − k_f e(k−1)) / m_f
     ė(k) = ė(k−1) + dt ë(k)
     e(k) = e(k−1) + dt ė(k)
 
-Its homogeneous factor is ``1 − dt b_f / m_f`` (−0.6 at the paper's values): stable, as
-``|−0.6| < 1``, but the correction speed rings with alternating sign, decaying by 0.6 per
-period. Both steps have the same steady state.
+Its homogeneous factor is ``1 − dt b_f / m_f`` (−0.6 at the paper's dt = 0.02 s,
+b_f = 80, m_f = 1): stable alone, but the correction speed rings with alternating sign.
+This project called it "explicit" before; it is not eq. 17 as printed.
+
+``"implicit"`` (the default) — the backward Euler step of the same equation on ``e``,
+stable for any dt and with the same steady state (``ė = 0, k_f e = Δf``)::
+
+    ė(k) = (m_f ė(k−1) / dt + Δf(k) − k_f e(k−1)) / (m_f / dt + b_f + k_f dt)
+    e(k) = e(k−1) + dt ė(k)
 
 The stiffness term leaves a steady force error of ``k_f e``; ``e`` grows while the tool
 travels through free space towards the surface, so the supervisor resets the state when
@@ -61,11 +59,13 @@ import math
 from dataclasses import dataclass, field
 from typing import Annotated
 
+import numpy as np
+
 from posedyn_cli.control.admittance import DAMPING, MASS
 from posedyn_cli.ranges import Range
 
 #: The steps of eq. 16 that ``[control.admittance_c] discretisation`` names.
-DISCRETISATIONS = ("implicit", "explicit")
+DISCRETISATIONS = ("implicit", "explicit-correction", "printed")
 
 
 @dataclass(frozen=True)
@@ -81,8 +81,12 @@ class AdmittanceCParams:
     max_speed : float
         Cap on the correction speed ``|Δv_z|``, m/s (a safety bound, not in the paper;
         ``[reproduce] controller_speed_caps = false`` lifts it).
-    discretisation : {"implicit", "explicit"}
-        Step of eq. 16: backward Euler (default) or eq. 17's explicit Euler as printed.
+    discretisation : {"implicit", "explicit-correction", "printed"}
+        Step of eq. 16 (module docstring): backward Euler on the accumulated correction
+        (default), explicit Euler on it, or eq. 17 as printed on the measured tool.
+    derivative_cutoff : float
+        Cut-off of the first-order low-pass on the measured velocity and acceleration of
+        the ``"printed"`` step, Hz (0: raw backward differences; unused by the others).
     """
 
     mass: Annotated[float, MASS] = 1.0
@@ -94,6 +98,9 @@ class AdmittanceCParams:
         float, Range(0, 1, "m/s", "the UR5e's TCP speed is at most 1 m/s", min_open=True)
     ] = 0.05
     discretisation: str = "implicit"
+    derivative_cutoff: Annotated[
+        float, Range(0, 1e4, "Hz", "0: raw differences; below the control rate's Nyquist")
+    ] = 0.0
 
     def __post_init__(self) -> None:
         if not self.mass > 0:
@@ -102,8 +109,16 @@ class AdmittanceCParams:
             raise ValueError("damping and stiffness must be >= 0")
         if not 0 < self.max_speed < math.inf:
             raise ValueError("max_speed must be > 0")
+        if self.discretisation == "explicit":
+            raise ValueError(
+                "discretisation 'explicit' was split: 'explicit-correction' (explicit Euler "
+                "of eq. 16 on the accumulated correction, what it named) or 'printed' "
+                "(eq. 17 on the measured x_e, dx_e, ddx_e)"
+            )
         if self.discretisation not in DISCRETISATIONS:
-            raise ValueError("discretisation must be 'implicit' or 'explicit'")
+            raise ValueError(f"discretisation must be one of {', '.join(DISCRETISATIONS)}")
+        if not 0 <= self.derivative_cutoff < math.inf:
+            raise ValueError("derivative_cutoff must be a finite number >= 0 (Hz)")
 
 
 @dataclass
@@ -148,7 +163,7 @@ class AdmittanceC:
             The correction speed ``Δv_z`` along +z_E (into the surface), m/s.
         """
         p = self.params
-        if p.discretisation == "explicit":
+        if p.discretisation == "explicit-correction":
             accel = (float(force_error) - p.damping * self.rate - p.stiffness * self.error) / p.mass
             rate = self.rate + dt * accel
         else:
@@ -160,3 +175,97 @@ class AdmittanceC:
         self.rate = rate
         self.error += dt * rate
         return rate
+
+    def update_printed(self, force_error: float, dt: float, motion: MeasuredMotion) -> float:
+        """One step of eq. 17 as printed, on the measured tool (see the module docstring).
+
+        Parameters
+        ----------
+        force_error : float
+            ``Δf = f_d − f_e`` along z_E, N.
+        dt : float
+            Control period, s.
+        motion : MeasuredMotion
+            The measured tool's motion and the previous command, observed this period.
+
+        Returns
+        -------
+        float
+            ``ẋ_cz(k)``, the correction speed ``Δv_z`` along +z_E, m/s. :attr:`error` holds
+            ``x_c(k−1) − x_e(k)``.
+        """
+        p = self.params
+        lag, lag_rate, xe_dot, xe_ddot = motion.along_tool()
+        accel = (float(force_error) - p.damping * lag_rate - p.stiffness * lag) / p.mass + xe_ddot
+        rate = accel * dt + xe_dot
+        if self.capped:
+            rate = min(max(rate, -p.max_speed), p.max_speed)
+        self.rate = rate
+        self.error = lag
+        return rate
+
+
+@dataclass
+class MeasuredMotion:
+    """What eq. 17 as printed reads of the measured tool, observed every control period.
+
+    The measured tip position's first and second backward differences (each low-passed at
+    ``cutoff`` Hz, 0: raw), the tool axis, and the previous command. The first period
+    after construction (or :meth:`clear`) has no velocity (0), the first two no
+    acceleration (0).
+
+    Attributes
+    ----------
+    cutoff : float
+        Low-pass cut-off, Hz (0: none).
+    """
+
+    cutoff: float = 0.0
+    position: np.ndarray | None = None
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    acceleration: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    axis: np.ndarray = field(default_factory=lambda: np.array([0.0, 0.0, 1.0]))
+    command_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    command_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _samples: int = 0
+
+    def clear(self) -> None:
+        """Forget the history (the next observation starts the differences anew)."""
+        self.position = None
+        self.velocity = np.zeros(3)
+        self.acceleration = np.zeros(3)
+        self._samples = 0
+
+    def observe(
+        self,
+        position: np.ndarray,
+        tool_z: np.ndarray,
+        command_position: np.ndarray,
+        command_velocity: np.ndarray,
+        dt: float,
+    ) -> None:
+        """Take this period's measured tip position (m, {B}) and tool axis z_E, and the
+        previous period's commanded position (m) and linear velocity (m/s), all in {B}."""
+        x = np.array(position, dtype=float)
+        if self.position is not None:
+            keep = 0.0 if self.cutoff <= 0 else 1.0 / (1.0 + 2.0 * math.pi * self.cutoff * dt)
+            v = keep * self.velocity + (1.0 - keep) * (x - self.position) / dt
+            if self._samples >= 2:
+                a = (v - self.velocity) / dt
+                self.acceleration = keep * self.acceleration + (1.0 - keep) * a
+            self.velocity = v
+        self.position = x
+        self._samples += 1
+        self.axis = np.array(tool_z, dtype=float)
+        self.command_position = np.array(command_position, dtype=float)
+        self.command_velocity = np.array(command_velocity, dtype=float)
+
+    def along_tool(self) -> tuple[float, float, float, float]:
+        """``x_c(k−1) − x_e(k)``, ``ẋ_c(k−1) − ẋ_e(k)``, ``ẋ_e(k)`` and ``ẍ_e(k)`` along the
+        present z_E (m, m/s, m/s, m/s²)."""
+        if self.position is None:
+            raise ValueError("MeasuredMotion.along_tool before any observation")
+        z = self.axis
+        xe_dot = float(z @ self.velocity)
+        lag = float(z @ (self.command_position - self.position))
+        return lag, float(z @ self.command_velocity) - xe_dot, xe_dot, float(z @ self.acceleration)

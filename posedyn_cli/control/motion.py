@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from posedyn_cli.control.admittance import Admittance6D, AdmittanceParams
-from posedyn_cli.control.force_admittance import AdmittanceC, AdmittanceCParams
+from posedyn_cli.control.force_admittance import AdmittanceC, AdmittanceCParams, MeasuredMotion
 from posedyn_cli.control.kernels import (
     CMD_ANGULAR,
     CMD_CORRECTION,
@@ -214,12 +214,17 @@ class ContactMotion:
     normal_offset : float
         The virtual pose's offset from the measured one along z_E, m (0 unless
         ``normal_axis = "force"`` and executing; reset with the admittance).
+    motion : MeasuredMotion or None
+        What eq. 17 as printed reads of the measured tool (``discretisation =
+        "printed"``; None otherwise): fed every period by :meth:`observe`, in every
+        subtask, so its differences never span a gap.
     """
 
     admittance: AdmittanceC = field(default_factory=AdmittanceC)
     limits: SpeedLimits = field(default_factory=SpeedLimits)
     normal_axis: NormalAxis = field(default_factory=NormalAxis)
     normal_offset: float = 0.0
+    motion: MeasuredMotion | None = None
 
     @classmethod
     def from_params(
@@ -229,11 +234,28 @@ class ContactMotion:
 
         With ``limits.enabled`` false, admittance C's ``max_speed`` is lifted as well.
         """
+        printed = params.discretisation == "printed"
         return cls(
             admittance=AdmittanceC(params, capped=limits.enabled),
             limits=limits,
             normal_axis=normal_axis or NormalAxis(),
+            motion=MeasuredMotion(params.derivative_cutoff) if printed else None,
         )
+
+    def observe(
+        self,
+        position: np.ndarray,
+        quaternion: np.ndarray,
+        command_position: np.ndarray,
+        command_velocity: np.ndarray,
+        dt: float,
+    ) -> None:
+        """Take this period's measured tool pose and the previous command's position and
+        linear velocity (all {B}) for eq. 17 as printed; nothing for the other steps."""
+        if self.motion is not None:
+            self.motion.observe(
+                position, np.array(tool_axis(quaternion)), command_position, command_velocity, dt
+            )
 
     def reset(self, rate: float = 0.0) -> None:
         """Reset admittance C (accumulated correction to zero, correction speed to ``rate``)
@@ -284,7 +306,10 @@ class ContactMotion:
             Subtask 2 (in contact) rather than 1 (reaching); used by ``normal_axis =
             "force"`` only.
         """
-        dvz = self.admittance.update(desired_force - contact_force, dt)
+        if self.motion is not None:
+            dvz = self.admittance.update_printed(desired_force - contact_force, dt, self.motion)
+        else:
+            dvz = self.admittance.update(desired_force - contact_force, dt)
         if self.normal_axis.mode == "shared":
             v_plan = step.linear_velocity
         else:

@@ -9,7 +9,7 @@ that difference is what the comparison shows.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -83,4 +83,26 @@ class Planner(Protocol):
 
     def desired_force(self, demo_index: float) -> float:
         """Demonstrated normal force (N, smoothed) at the demo sample nearest ``demo_index``."""
+        ...
+
+
+@runtime_checkable
+class ReferencePlanner(Protocol):
+    """A planner that can be the reference trajectory of a classic admittance loop.
+
+    With :attr:`commands_reference` true the control loop does not add the step's
+    velocity to the measured pose (eq. 15): it starts its command at
+    :meth:`reference_start` and adds every step's velocity to its own previous command,
+    so the command is the reference plus what the admittance controllers added — the
+    architecture the paper contrasts its DS with ("compared with the traditional
+    admittance controller architecture", §2.3), and the paper's offline experiment.
+    """
+
+    @property
+    def commands_reference(self) -> bool:
+        """Whether the loop commands the reference (above) rather than eq. 15."""
+        ...
+
+    def reference_start(self) -> tuple[np.ndarray, np.ndarray]:
+        """The reference's first pose: position (m) and unit quaternion ``(w, x, y, z)``."""
         ...

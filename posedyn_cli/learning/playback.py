@@ -12,7 +12,7 @@ interface (:mod:`posedyn_cli.interfaces.planner`):
   of those interpolated poses (``(p(t+dt) − p(t))/dt`` and the rotation vector of
   ``q(t+dt) ⊗ q(t)*`` over ``dt``, world frame {B}).
 
-Two modes (``[reproduce] offline_playback``):
+Three modes (``[reproduce] offline_playback``):
 
 ``"reference"`` (the paper's form: the demo "as a reference trajectory", §3.2)
     The demo is a time-indexed reference with position feedback: the step's velocity is
@@ -24,6 +24,12 @@ Two modes (``[reproduce] offline_playback``):
 ``"feed-forward"``
     The demo's velocity alone, no feedback from the measured pose: a robot pushed off the
     path is not pulled back (the variant this project used first).
+``"printed"`` (the paper's offline experiment as printed: no eq. 15, no feedback gain)
+    The demo is the reference trajectory of a classic admittance loop: the control loop
+    commands the demo pose of the current time plus what admittance C (and, while a human
+    holds the tool, admittance A) accumulated, never the measured pose plus an increment
+    (:class:`posedyn_cli.interfaces.planner.ReferencePlanner`). The step's velocity is the
+    demo's own, as in ``"feed-forward"``; the loop adds it to its previous command.
 
 After the demo's duration the reference stays at the last sample with zero velocity. Any
 correction along the tool axis belongs to the controller. Speed caps (``inf``: none) scale
@@ -56,7 +62,7 @@ from posedyn_cli.learning.force_profile import ForceProfile, demo_force_profile
 #: Distance to the last demo position under which a finished rollout counts as done, m.
 GOAL_TOLERANCE = 0.003
 #: The playback modes (see the module docstring).
-MODES = ("reference", "feed-forward")
+MODES = ("reference", "feed-forward", "printed")
 #: Default gain of the reference mode's feedback, 1/s (a 0.2 s time constant).
 DEFAULT_FEEDBACK_GAIN = 5.0
 
@@ -123,7 +129,7 @@ class OfflinePlanner:
         Smoothed demo normal force (``None`` if the demo had no wrench).
     goal_tolerance : float
         ``done`` needs the measured position this close to the last demo sample, m.
-    mode : {"feed-forward", "reference"}
+    mode : {"feed-forward", "reference", "printed"}
         See the module docstring.
     feedback_gain : float
         Gain of the reference mode's pose feedback, 1/s.
@@ -147,7 +153,7 @@ class OfflinePlanner:
     ) -> None:
         if mode not in MODES:
             raise ValueError(
-                f"offline playback mode must be 'reference' or 'feed-forward', got {mode!r}"
+                f"offline playback mode must be one of {', '.join(MODES)}, got {mode!r}"
             )
         if not (0.0 <= feedback_gain < math.inf):
             raise ValueError(f"feedback_gain must be finite and >= 0, got {feedback_gain}")
@@ -204,6 +210,15 @@ class OfflinePlanner:
     def reference(self, time: float) -> tuple[np.ndarray, np.ndarray, float]:
         """Demo pose and fractional sample index at playback time ``time`` (s)."""
         return interpolate_pose(self.t, self.positions, self.quaternions, time)
+
+    @property
+    def commands_reference(self) -> bool:
+        """Whether the loop commands the demo as a reference (the ``"printed"`` mode)."""
+        return self.mode == "printed"
+
+    def reference_start(self) -> tuple[np.ndarray, np.ndarray]:
+        """The demo's first pose (position m, unit quaternion), where the reference starts."""
+        return self.positions[0].copy(), self.quaternions[0].copy()
 
     def reset(self, position: np.ndarray, quaternion: np.ndarray) -> None:
         """Restart the playback clock at the demo's first sample.

@@ -32,7 +32,7 @@ class RunOptions:
         The DS's resume gate d0, m (None: the model's own).
     max_rate : float or None
         The DS's cap on its latent rate, 1/s (None: none).
-    offline_playback : {"reference", "feed-forward"}
+    offline_playback : {"reference", "feed-forward", "printed"}
         The offline playback's mode.
     offline_feedback_gain : float
         Its pose feedback gain, 1/s.

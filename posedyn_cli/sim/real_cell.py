@@ -89,6 +89,9 @@ class RealisticCell(Cell):
             sv.servo_period,
             speed_limit=JOINT_SPEED if sv.mode == "servoj" else None,
         )
+        # the joint servos' integral action ([realism.servo] joint_integral_time; 0: none)
+        self._integral = np.zeros(6)
+        self._ki = sv.servo_period / sv.joint_integral_time if sv.joint_integral_time > 0 else 0.0
         self._ref_q = self._q_ref.copy()  # servoL: the Cartesian reference's orientation
         self._ref_p = np.zeros(3)
         base = np.random.SeedSequence([int(seed), 15485863])
@@ -128,6 +131,7 @@ class RealisticCell(Cell):
         """
         super().reset(position, quaternion, time)
         q = self.data.qpos[:6].copy()
+        self._integral[:] = 0.0
         if self._mode == "servol":
             p0 = np.array(position, dtype=np.float64)
             q0 = np.array(quaternion, dtype=np.float64)
@@ -173,7 +177,11 @@ class RealisticCell(Cell):
         for k in range(self._n):
             if k % self._ns == 0:
                 ref, vel = self._servo_reference()
-                d.ctrl[:] = ref + self._lead * vel
+                if self._ki:
+                    self._integral += self._ki * (ref - d.qpos[:6])
+                    d.ctrl[:] = ref + self._lead * vel + self._integral
+                else:
+                    d.ctrl[:] = ref + self._lead * vel
             mujoco.mj_step(m, d)
         self._end_period()
 

@@ -77,6 +77,14 @@ class ServoConfig:
     compute_delay : float
         Time between reading the state and sending the command computed from it, s (the
         planner's compute time; the paper's took 0.019 s of its 0.02 s period).
+    joint_integral_time : float
+        Integral time ``T_i`` of the joint position servos, s (0: none, the cell's PD
+        servos alone). The cell's joints are PD position servos, which a steady load
+        deflects (the tip's contact force bends the arm off its set-point by ``τ / k_p``);
+        a UR's joint position control holds its repeatability of ±0.03 mm under payload
+        (UR5e datasheet), i.e. it integrates that error away. With ``T_i > 0`` each servo's
+        set-point gets ``(1/T_i) ∫ (q_ref − q) dt``: a PID whose integral gain is
+        ``k_p / T_i``.
     """
 
     mode: str = "servoj"
@@ -92,6 +100,10 @@ class ServoConfig:
     compute_delay: Annotated[
         float, Range(0, 1, "s", "a planner step's compute time (the paper's: 0.019 s)")
     ] = 0.0
+    joint_integral_time: Annotated[
+        float,
+        Range(0, 100, "s", "0: PD servos; a PID's T_i is a few times its T_d = kv/kp (0.025 s)"),
+    ] = 0.0
 
     def __post_init__(self) -> None:
         if self.mode not in ("servoj", "servol", "ideal"):
@@ -106,6 +118,8 @@ class ServoConfig:
             raise ValueError("latency_periods must be in [0, 1000]")
         if not 0 <= self.compute_delay <= 1.0:
             raise ValueError("compute_delay must be in [0, 1] s")
+        if not 0 <= self.joint_integral_time <= 100.0:
+            raise ValueError("joint_integral_time must be in [0, 100] s")
 
 
 @dataclass(frozen=True)
@@ -262,6 +276,10 @@ class RealismConfig:
         set-up of the cell) or from ``calibration_seed`` (false: one set-up for all).
     calibration_seed : int
         The seed of the calibration draw when ``vary_calibration`` is false.
+    demo_cell : {"realistic", "ideal"}
+        The cell ``demo-record`` records the demonstrations in: this realistic one
+        (default) or the ideal cell of the ``[cell]`` table (the reproductions still run
+        in the realistic one).
     """
 
     servo: ServoConfig = field(default_factory=ServoConfig)
@@ -271,7 +289,10 @@ class RealismConfig:
     operator: HumanConfig = field(default_factory=HumanConfig)
     vary_calibration: bool = True
     calibration_seed: Annotated[int, Range(0, 2**63 - 1, "1", "a numpy seed", integer=True)] = 0
+    demo_cell: str = "realistic"
 
     def __post_init__(self) -> None:
+        if self.demo_cell not in ("realistic", "ideal"):
+            raise ValueError("demo_cell must be 'realistic' or 'ideal'")
         if not 0 <= self.calibration_seed < 2**63:
             raise ValueError("calibration_seed must be in [0, 2^63)")

@@ -60,9 +60,13 @@ def cell_for_run(
     cell: CellConfig,
     seed: int = 0,
     mold_pose: tuple[ArrayLike, ArrayLike] | None = None,
+    demo: bool = False,
 ) -> tuple[Cell, dict[str, float]]:
     """The cell a stage runs in: the ideal :class:`Cell`, or with a ``[realism]`` table a
     :class:`~posedyn_cli.sim.real_cell.RealisticCell` on the real (mis-calibrated) mold.
+
+    ``demo``: the cell is for recording a demonstration, which ``[realism] demo_cell =
+    "ideal"`` records in the ideal cell.
 
     Returns the cell and facts for the run's metadata (the calibration draw; empty for
     the ideal cell).
@@ -76,7 +80,7 @@ def cell_for_run(
     """
     nominal = mold_field_from_pipeline(pipeline, cell, mold_pose)
     realism = realism_from_pipeline(pipeline)
-    if realism is None:
+    if realism is None or (demo and realism.demo_cell == "ideal"):
         return Cell(cell, nominal, seed=seed), {}
     cal_seed = seed if realism.vary_calibration else realism.calibration_seed
     draw = draw_calibration(realism.calibration, cal_seed)

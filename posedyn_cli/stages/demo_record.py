@@ -216,7 +216,7 @@ def record_demo1(
         s.pipeline.path,
     )
     rng = np.random.default_rng(seed)
-    cell, _ = cell_for_run(s.pipeline, s.cell_cfg, seed=seed)
+    cell, _ = cell_for_run(s.pipeline, s.cell_cfg, seed=seed, demo=True)
     tool = cell.tool
     # tool z down, tool y along the first stroke direction (the reference's convention)
     d0 = path[min(5, len(path) - 1)] - path[0]
@@ -391,7 +391,7 @@ def record_demo2(
         return p, q, zz / np.linalg.norm(zz)
 
     rng = np.random.default_rng(seed)
-    cell, _ = cell_for_run(s.pipeline, s.cell_cfg, seed=seed)
+    cell, _ = cell_for_run(s.pipeline, s.cell_cfg, seed=seed, demo=True)
     tool = cell.tool
     dt = cell.control_period
     t_settle = cfg.settle_time

@@ -101,9 +101,12 @@ class ReproduceConfig:
     resume_gate : float or None
         The DS's resume gate d0, m, overriding the model's (0: off, the paper's DS); no key:
         the model's own (``fit --resume-gate``).
-    offline_playback : {"reference", "feed-forward"}
+    offline_playback : {"reference", "feed-forward", "printed"}
         The offline baseline (:mod:`posedyn_cli.learning.playback`): the demo as a
-        time-indexed reference with pose feedback (the paper's form) or its velocities alone.
+        time-indexed reference with pose feedback on the measured pose (the project's
+        form), its velocities alone, or (``"printed"``, the paper's offline experiment) the
+        reference of a classic admittance loop: the demo pose plus the admittance
+        corrections is commanded, without eq. 15 and without a feedback gain.
     offline_feedback_gain : float
         Gain of the reference playback's pose feedback, 1/s.
     planner_input : {"measured", "force-compensated", "force-controlled"}
@@ -180,8 +183,8 @@ class ReproduceConfig:
             raise ValueError("rebase_distance must be > 0")
         if self.resume_gate is not None and not 0 <= self.resume_gate < math.inf:
             raise ValueError("resume_gate must be a finite number >= 0 (m; 0 = off)")
-        if self.offline_playback not in ("reference", "feed-forward"):
-            raise ValueError("offline_playback must be 'reference' or 'feed-forward'")
+        if self.offline_playback not in ("reference", "feed-forward", "printed"):
+            raise ValueError("offline_playback must be 'reference', 'feed-forward' or 'printed'")
         if not 0 <= self.offline_feedback_gain < math.inf:
             raise ValueError("offline_feedback_gain must be a finite number >= 0")
         if self.planner_input not in PLANNER_INPUTS:

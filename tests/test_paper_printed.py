@@ -1,0 +1,140 @@
+"""Eq. 17 as printed (on the measured tool), the offline experiment as printed (the demo as
+the reference of a classic admittance loop) and the joints' integral action."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from test_dmp import synthetic_demo
+
+from posedyn_cli.control.force_admittance import AdmittanceC, AdmittanceCParams, MeasuredMotion
+from posedyn_cli.control.motion import ContactMotion, SpeedLimits
+from posedyn_cli.interfaces.planner import ReferencePlanner
+from posedyn_cli.learning.playback import OfflinePlanner
+from posedyn_cli.sim.realism_config import ServoConfig
+
+
+def _observed(
+    positions: list[list[float]], cutoff: float = 0.0, dt: float = 0.02
+) -> MeasuredMotion:
+    m = MeasuredMotion(cutoff)
+    for p in positions:
+        m.observe(np.array(p), np.array([0.0, 0.0, 1.0]), np.zeros(3), np.zeros(3), dt)
+    return m
+
+
+def test_measured_motion_takes_backward_differences_of_the_measured_position() -> None:
+    dt = 0.02
+    # z = 1 + 0.5 t + 2 t^2 sampled at 0, dt, 2 dt, 3 dt
+    zs = [1 + 0.5 * t + 2 * t * t for t in (0, dt, 2 * dt, 3 * dt)]
+    m = MeasuredMotion()
+    m.observe(np.array([0, 0, zs[0]]), np.array([0, 0, 1.0]), np.zeros(3), np.zeros(3), dt)
+    assert np.all(m.velocity == 0) and np.all(m.acceleration == 0)
+    m.observe(np.array([0, 0, zs[1]]), np.array([0, 0, 1.0]), np.zeros(3), np.zeros(3), dt)
+    assert m.velocity[2] == pytest.approx((zs[1] - zs[0]) / dt)
+    assert m.acceleration[2] == 0.0  # one velocity: no acceleration yet
+    for z in zs[2:]:
+        m.observe(np.array([0, 0, z]), np.array([0, 0, 1.0]), np.zeros(3), np.zeros(3), dt)
+    assert m.velocity[2] == pytest.approx((zs[3] - zs[2]) / dt, rel=1e-9)
+    assert m.acceleration[2] == pytest.approx(4.0, rel=1e-6)  # the second difference of 2 t^2
+
+
+def test_the_low_pass_shrinks_the_noise_a_second_difference_multiplies() -> None:
+    rng = np.random.default_rng(3)
+    noisy = [[0.0, 0.0, 1e-5 * rng.standard_normal()] for _ in range(400)]
+    raw = MeasuredMotion(0.0)
+    filtered = MeasuredMotion(10.0)
+    a_raw, a_filt = [], []
+    for p in noisy:
+        for m, out in ((raw, a_raw), (filtered, a_filt)):
+            m.observe(np.array(p), np.array([0, 0, 1.0]), np.zeros(3), np.zeros(3), 0.02)
+            out.append(m.acceleration[2])
+    assert np.std(a_filt[50:]) < 0.2 * np.std(a_raw[50:])
+    # a constant velocity is passed with unit gain once the filter has settled
+    ramp = _observed([[0.0, 0.0, 0.01 * k * 0.02] for k in range(300)], cutoff=10.0)
+    assert ramp.velocity[2] == pytest.approx(0.01, rel=1e-6)
+    assert abs(ramp.acceleration[2]) < 1e-6
+
+
+def test_printed_step_is_eq17_term_by_term() -> None:
+    p = AdmittanceCParams(mass=2.0, damping=4.0, stiffness=50.0, discretisation="printed")
+    c = AdmittanceC(p, capped=False)
+    dt = 0.02
+    m = MeasuredMotion()
+    z = np.array([0.0, 0.0, 1.0])
+    # measured tool z: 0.100, 0.101, 0.103 (x_e = 0.103, xe_dot = 0.1, xe_ddot = 2.5)
+    for x in (0.100, 0.101, 0.103):
+        m.observe(
+            np.array([0.3, 0.1, x]), z, np.array([0.3, 0.1, 0.104]), np.array([0, 0, 0.12]), dt
+        )
+    df = 1.5
+    # ẍ_cz = (Δf − b_f [ẋ_c(k−1) − ẋ_e] − k_f [x_c(k−1) − x_e]) / m_f + ẍ_e
+    acc = (df - 4.0 * (0.12 - 0.1) - 50.0 * (0.104 - 0.103)) / 2.0 + 2.5
+    assert c.update_printed(df, dt, m) == pytest.approx(acc * dt + 0.1, rel=1e-9)
+    assert c.error == pytest.approx(0.104 - 0.103)
+    # the tool axis is the measured one: a tool turned to x reads the x components
+    m2 = MeasuredMotion()
+    for x in (0.100, 0.101, 0.103):
+        m2.observe(
+            np.array([x, 7.0, -3.0]),
+            np.array([1.0, 0, 0]),
+            np.array([0.104, 0, 0]),
+            np.array([0.12, 5.0, 5.0]),
+            dt,
+        )
+    c2 = AdmittanceC(p, capped=False)
+    assert c2.update_printed(df, dt, m2) == pytest.approx(acc * dt + 0.1, rel=1e-9)
+    # the cap applies as in the other steps
+    capped = AdmittanceC(AdmittanceCParams(discretisation="printed", max_speed=0.01))
+    assert capped.update_printed(1e3, dt, m) == 0.01
+
+
+def test_contact_motion_feeds_the_printed_step_and_only_it() -> None:
+    printed = ContactMotion.from_params(
+        AdmittanceCParams(discretisation="printed", derivative_cutoff=10.0), SpeedLimits()
+    )
+    assert printed.motion is not None and printed.motion.cutoff == 10.0
+    implicit = ContactMotion.from_params(AdmittanceCParams(), SpeedLimits())
+    assert implicit.motion is None
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    implicit.observe(np.zeros(3), q, np.zeros(3), np.zeros(3), 0.02)  # a no-op
+    assert implicit.motion is None
+    for k in range(3):
+        printed.observe(np.array([0, 0, 0.001 * k]), q, np.zeros(3), np.zeros(3), 0.02)
+    keep = 1 / (1 + 2 * math.pi * 10.0 * 0.02)  # the first-order low-pass at 10 Hz
+    v1 = (1 - keep) * 0.05
+    assert printed.motion.velocity[2] == pytest.approx(keep * v1 + (1 - keep) * 0.05)
+
+
+def test_explicit_is_refused_with_both_new_names() -> None:
+    with pytest.raises(ValueError, match="explicit-correction.*printed"):
+        AdmittanceCParams(discretisation="explicit")
+    with pytest.raises(ValueError, match="derivative_cutoff"):
+        AdmittanceCParams(discretisation="printed", derivative_cutoff=math.inf)
+
+
+def test_printed_offline_is_a_reference_planner_of_the_demo() -> None:
+    demo = synthetic_demo()
+    printed = OfflinePlanner.from_demo(demo, mode="printed")
+    assert isinstance(printed, ReferencePlanner) and printed.commands_reference
+    p0, q0 = printed.reference_start()
+    assert np.array_equal(p0, demo.positions[0])
+    ref = OfflinePlanner.from_demo(demo, mode="reference")
+    assert not ref.commands_reference
+    # its steps are the demo's own velocities, whatever the measured pose (no feedback gain)
+    ff = OfflinePlanner.from_demo(demo, mode="feed-forward")
+    far = np.array(demo.positions[0]) + 0.05
+    a = printed.step(far, demo.quaternions[0], 0.02)
+    b = ff.step(far, demo.quaternions[0], 0.02)
+    assert np.array_equal(a.linear_velocity, b.linear_velocity)
+    with pytest.raises(ValueError, match="printed"):
+        OfflinePlanner.from_demo(demo, mode="trajectory")
+
+
+def test_joint_integral_time_is_checked() -> None:
+    assert ServoConfig().joint_integral_time == 0.0
+    assert ServoConfig(joint_integral_time=0.1).joint_integral_time == 0.1
+    with pytest.raises(ValueError, match="joint_integral_time"):
+        ServoConfig(joint_integral_time=-1.0)
