@@ -138,3 +138,41 @@ def test_joint_integral_time_is_checked() -> None:
     assert ServoConfig(joint_integral_time=0.1).joint_integral_time == 0.1
     with pytest.raises(ValueError, match="joint_integral_time"):
         ServoConfig(joint_integral_time=-1.0)
+
+
+class _SteadyPush:
+    """A hand that pushes the handle with a constant force (N, {B})."""
+
+    def __init__(self, force: tuple[float, float, float]) -> None:
+        self.force = np.array([*force, 0.0, 0.0, 0.0])
+
+    def wrench(self, *_: object) -> np.ndarray:
+        return self.force
+
+
+@pytest.mark.parametrize("integral_time", [0.0, 0.1])
+def test_joint_integral_action_removes_the_steady_deflection(integral_time: float) -> None:
+    from pathlib import Path
+
+    from posedyn_cli.config import load_pipeline, section
+    from posedyn_cli.geometry.quaternion import quat_from_matrix
+    from posedyn_cli.sim.config import CellConfig
+    from posedyn_cli.sim.real_cell import RealisticCell
+    from posedyn_cli.sim.realism_config import RealismConfig
+    from posedyn_cli.sim.setup import mold_field_from_pipeline
+
+    pl = load_pipeline(Path(__file__).parents[1] / "pipelines" / "paper.toml")
+    cfg = section(pl, "cell", CellConfig)
+    servo = ServoConfig(lookahead_time=0.03, gain=2000.0, joint_integral_time=integral_time)
+    cell = RealisticCell(cfg, mold_field_from_pipeline(pl, cfg), RealismConfig(servo=servo))
+    q = quat_from_matrix(np.column_stack([[1, 0, 0], [0, -1, 0], [0, 0, -1]]))
+    p0 = np.array([0.5, 0.0, float(cell.mold.height(np.array([0.5, 0.0]))) + 0.05])
+    cell.reset(p0, q)
+    cell.set_hand(_SteadyPush((20.0, 0.0, 0.0)))
+    for _ in range(100):  # 2 s at 50 Hz, the same pose commanded throughout
+        cell.command(p0, q)
+    deflection = float(np.linalg.norm(cell.read().position - p0))
+    if integral_time == 0.0:
+        assert deflection > 2e-4  # a PD servo yields to the steady 20 N: creep under eq. 15
+    else:
+        assert deflection < 0.1 * 2e-4  # the integral holds the set-point (T_i = 0.1 s)
