@@ -109,8 +109,18 @@ def test_figures_of_plans_and_runs(inputs, tmp_path) -> None:
     names = sorted(p.name for p in out.iterdir())
     assert names == [
         ".posedyn-output",  # the ownership marker: a later figures -o may replace it whole
+        "3d-dmp-nominal.json",
+        "3d-dmp-nominal.png",
+        "3d-ds-nominal.json",
+        "3d-ds-nominal.png",
+        "bands-dmp-nominal.json",
+        "bands-dmp-nominal.png",
+        "bands-ds-nominal.json",
+        "bands-ds-nominal.png",
         "compare.json",
         "compare.png",
+        "fig7-rollouts-3d.json",
+        "fig7-rollouts-3d.png",
         "fig7-rollouts.json",
         "fig7-rollouts.png",
         "run-dmp-nominal.json",
@@ -121,7 +131,16 @@ def test_figures_of_plans_and_runs(inputs, tmp_path) -> None:
     _check_image(
         out / "fig7-rollouts.png", ["rollouts (top view)", "position error", "orientation error"]
     )
+    _check_image(out / "fig7-rollouts-3d.png", ["3-D path with tool frames"])
     _check_image(out / "run-ds-nominal.png", RUN_PANELS)
+    _check_image(out / "3d-ds-nominal.png", ["3-D path with tool frames"])
+    _check_image(
+        out / "bands-ds-nominal.png",
+        ["position error", "orientation error", "normal force", "force error", "subtask share"],
+    )
+    # the bands and the 3-D view are drawn from both repeats
+    side = json.loads((out / "bands-ds-nominal.json").read_text())
+    assert [Path(s).name for s in side["sources"][:2]] == ["rep-00", "rep-01"]
     _check_image(
         out / "compare.png",
         [
@@ -156,7 +175,8 @@ def test_no_desired_force_while_the_operator_holds_the_arm() -> None:
 
 
 def test_bad_inputs_are_one_line_errors(inputs, tmp_path) -> None:
-    res = run(["figures", inputs["run_demo"], "-o", tmp_path])
+    generic = write_trajectory(tmp_path / "generic.parquet", straight_demo().data)
+    res = run(["figures", generic, "-o", tmp_path / "g"])
     assert res.exit_code == 1 and "neither a plan file" in res.output
     assert len(res.output.strip().splitlines()) == 1
     res = run(["figures", tmp_path / "missing", "-o", tmp_path])

@@ -1,4 +1,4 @@
-"""``posedyn figures RUN_DIR|PLAN... -o DIR``: the paper's figures as PNG (and SVG)."""
+"""``posedyn figures RUN_DIR|PLAN|DEMO|MODEL... -o DIR``: the paper's figures as PNG (and SVG)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,11 @@ import click
 
 @click.command("figures")
 @click.argument(
-    "inputs", nargs=-1, required=True, type=click.Path(path_type=Path), metavar="RUN_DIR|PLAN..."
+    "inputs",
+    nargs=-1,
+    required=True,
+    type=click.Path(path_type=Path),
+    metavar="RUN_DIR|PLAN|DEMO|MODEL...",
 )
 @click.option(
     "-o",
@@ -49,15 +53,25 @@ def command(
     svg: bool,
     dpi: int,
 ) -> None:
-    """Draw the paper's figures from run directories and plan files into a directory.
+    """Draw the paper's figures from runs, plans, demos and models into a directory.
 
     \b
+    MODEL (posedyn fit, DS)     -> fig3-NAME: the demo in the latent spaces A and C and
+                                   in the space B, orientation frames along each (Fig. 3)
+    DEMO (demo-record)          -> fig6-NAME: the demo's position, orientation and
+                                   contact force (raw and smoothed) over time (Fig. 6),
+                                   beside the normals REFERENCE given or the one it records
     PLAN files (posedyn plan)   -> fig7-rollouts: the rollouts over the demo path and
-                                   their position and orientation errors (Fig. 7)
+                                   their position and orientation errors (Fig. 7);
+                                   fig7-rollouts-3d: the same in 3-D with tool frames
     RUN_DIR (posedyn reproduce) -> run-PLANNER-SCENARIO: the path over the mold with the
                                    grab/release/recontact marks, position and orientation
                                    error, measured and desired force and the force error,
-                                   the subtask timeline (its first repeat)
+                                   the subtask timeline (its first repeat);
+                                   bands-PLANNER-SCENARIO: every usable repeat as median,
+                                   25-75 % and min-max bands over normalised time;
+                                   3d-PLANNER-SCENARIO: every repeat's path in 3-D against
+                                   the demo, tool frames along the first and the demo
     all RUN_DIRs together       -> compare: the comparison table as bars (mean +- sd)
 
     Beside each image, NAME.json lists its panels and input files. No desired force is

@@ -176,18 +176,33 @@ def rollouts_figure(
     return Drawing(fig, panels)
 
 
-def _mark_interactions(ax: Any, run: RunSeries) -> None:
+def interaction_points(
+    t: NDArray[np.float64],
+    positions: NDArray[np.float64],
+    interactions: Sequence[Mapping[str, Any]],
+) -> list[tuple[str, str, NDArray[np.float64]]]:
+    """Where the run was at each grab, release and recontact: (label, marker, points (k, 3)).
+
+    ``interactions`` is ``metrics.json``'s list; a moment missing, not finite or after the
+    run's end is left out, and a kind with no moment gives no entry.
+    """
+    out = []
     for key, (label, marker) in INTERACTION_MARKS.items():
         pts = []
-        for inter in run.interactions:
-            t = inter.get(key)
-            if t is None or not np.isfinite(t) or t > run.t[-1]:
+        for inter in interactions:
+            when = inter.get(key)
+            if when is None or not np.isfinite(when) or when > t[-1]:
                 continue
-            i = min(int(np.searchsorted(run.t, t)), len(run.t) - 1)
-            pts.append(run.positions[i, :2])
+            i = min(int(np.searchsorted(t, when)), len(t) - 1)
+            pts.append(positions[i])
         if pts:
-            p = np.array(pts)
-            ax.plot(p[:, 0], p[:, 1], marker, ms=9, mfc="none", mew=2, color="C3", label=label)
+            out.append((label, marker, np.array(pts, dtype=np.float64)))
+    return out
+
+
+def _mark_interactions(ax: Any, run: RunSeries) -> None:
+    for label, marker, p in interaction_points(run.t, run.positions, run.interactions):
+        ax.plot(p[:, 0], p[:, 1], marker, ms=9, mfc="none", mew=2, color="C3", label=label)
 
 
 def _subtask_spans(
