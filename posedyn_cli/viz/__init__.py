@@ -1,1 +1,1 @@
-"""Rerun logging of runs."""
+"""Rerun logging of runs and the paper's figures (matplotlib)."""

@@ -15,6 +15,10 @@ Figures:
   measured and desired normal force and the force error; the subtask timeline. The desired
   force is drawn only where one is commanded (not while the operator holds the arm).
 - :func:`compare_figure` — ``compare``'s table as bars (mean) with error bars (sd).
+
+The 3-D views and Fig. 3 are in :mod:`posedyn_cli.viz.figures_3d`, all repeats as bands in
+:mod:`posedyn_cli.viz.figures_bands`, Fig. 6 in :mod:`posedyn_cli.viz.figures_demo`; they
+return a :class:`Drawing` too.
 """
 
 from __future__ import annotations

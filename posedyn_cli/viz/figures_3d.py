@@ -245,9 +245,13 @@ def paths_3d_figure(
                     where[:, 2],
                     marker=marker,
                     s=70,
-                    facecolors="none" if marker not in ("x", "+") else "C3",
-                    edgecolors="C3",
                     linewidths=2,
+                    # a filled marker drawn as an outline; an unfilled one ("x") in colour
+                    **(
+                        {"color": "C3"}
+                        if marker in ("x", "+")
+                        else {"facecolors": "none", "edgecolors": "C3"}
+                    ),
                     depthshade=False,
                     label=label,
                 )
@@ -272,7 +276,7 @@ def spaces_figure(spaces: LatentSpaces, title: str = "") -> Drawing:
     equilibrium at the origin (star); panel B also draws ``h1(x_A)``, the straight line of A
     mapped by the fitted diffeomorphism, which should lie on the demo.
     """
-    fig = plt.figure(figsize=(15, 5.6), layout="constrained")
+    fig = plt.figure(figsize=(15, 6.2), layout="constrained")
     order = (
         ("(a) latent space A: line, interpolated orientation", spaces.a, "A"),
         ("(b) latent space C: line, identity orientation", spaces.c, "C"),
@@ -302,7 +306,8 @@ def spaces_figure(spaces: LatentSpaces, title: str = "") -> Drawing:
         )
         handles += _frame_legend()
         _label_axes(ax, frame)
-        ax.view_init(elev=28, azim=-60)
+        # steep enough to show a turn about z (the demo's heading), which a low view hides
+        ax.view_init(elev=55, azim=-60)
         ax.set_title(name, fontsize=10)
         ax.legend(handles=handles, fontsize=7, loc="upper left")
         ax.set_label(name)
