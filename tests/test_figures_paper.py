@@ -368,3 +368,27 @@ def test_bad_inputs_are_one_line_errors_and_write_nothing(files, tmp_path) -> No
     _one_line_error(run(two), 2, "at most one normals reference")
     _one_line_error(run(["figures", files["reference"], *common]), 2, "give the demo file")
     assert not out.exists()
+
+
+def test_the_3d_view_marks_where_a_free_start_first_reaches_contact(tmp_path) -> None:
+    from posedyn_cli.io.run_dir import read_run_dir
+    from posedyn_cli.metrics import DemoPath
+    from posedyn_cli.stages import figures as sf
+
+    path = make_run_dir(tmp_path / "free", scenario="free-start", seed=0)
+    table = pq.read_table(path / "run.parquet")
+    sub = table.column("subtask").to_numpy().copy()
+    sub[:7] = int(Subtask.REACH)  # the first 7 samples in free space
+    i = table.schema.get_field_index("subtask")
+    table = table.set_column(i, table.schema.field(i), [sub])
+    pq.write_table(table, path / "run.parquet")
+    run_dir = read_run_dir(path)
+    demo = straight_demo()
+    series = [sf._run_series(run_dir, DemoPath.from_trajectory(demo))]
+    d = sf._view_3d([run_dir], series, demo, None)
+    (ax,) = d.figure.axes
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert "first contact" in labels
+    assert run_dir.run is not None
+    mark = [c for c in ax.collections if c.get_label() == "first contact"][0]
+    np.testing.assert_allclose(mark._offsets3d[0], [run_dir.run.positions[7, 0]])

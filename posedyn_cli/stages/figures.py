@@ -43,6 +43,7 @@ from posedyn_cli.geometry.quaternion import (
     quat_from_rotvec,
     quat_mul,
 )
+from posedyn_cli.interfaces.subtask import Subtask
 from posedyn_cli.io.atomic import staged_directory
 from posedyn_cli.io.markers import marker_writer
 from posedyn_cli.io.outputs import check_output_dir, claim_output
@@ -231,9 +232,16 @@ def _bands(runs: Sequence[RunDir], series: Sequence[vf.RunSeries]) -> vf.Drawing
 
 
 def _view_3d(
-    runs: Sequence[RunDir], series: Sequence[vf.RunSeries], demo: Trajectory, mold: vf.MoldTop
+    runs: Sequence[RunDir],
+    series: Sequence[vf.RunSeries],
+    demo: Trajectory,
+    mold: vf.MoldTop | None,
 ) -> vf.Drawing:
-    """Every repeat's path in 3-D against the demo; frames and marks on the first."""
+    """Every repeat's path in 3-D against the demo; frames and marks on the first.
+
+    The first repeat's marks are its grabs, releases and recontacts and, when it starts in
+    free space (reach), the point where it first reaches contact.
+    """
     paths = []
     for k, (r, s) in enumerate(zip(runs, series, strict=True)):
         assert r.run is not None
@@ -241,7 +249,13 @@ def _view_3d(
         label = f"seed {seed}" if seed is not None else r.path.name
         if r.aborted:
             label += " (aborted)"
-        marks = vf.interaction_points(s.t, s.positions, s.interactions) if k == 0 else []
+        marks = []
+        if k == 0:
+            marks = vf.interaction_points(s.t, s.positions, s.interactions)
+            # a run that starts in free space (Figs. 12-13): where it first reaches contact
+            reached = np.flatnonzero(s.subtask == int(Subtask.EXECUTE))
+            if s.subtask[0] == int(Subtask.REACH) and len(reached):
+                marks.append(("first contact", "D", s.positions[reached[:1]]))
         paths.append(v3.PosePath(label, s.positions, r.run.quaternions, frames=k == 0, marks=marks))
     first = runs[0]
     title = f"{first.planner} / {first.scenario}: {len(runs)} repeat{'s' if len(runs) != 1 else ''}"

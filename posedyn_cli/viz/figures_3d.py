@@ -182,9 +182,9 @@ def _frame_legend() -> list[Line2D]:
 
 
 def _label_axes(ax: Any, frame: str) -> None:
-    ax.set_xlabel(f"x (m, {frame})")
-    ax.set_ylabel(f"y (m, {frame})")
-    ax.set_zlabel(f"z (m, {frame})")
+    ax.set_xlabel(f"x (m, {frame})", labelpad=10)
+    ax.set_ylabel(f"y (m, {frame})", labelpad=10)
+    ax.set_zlabel(f"z (m, {frame})", labelpad=10)
     ax.tick_params(labelsize=7)
 
 
