@@ -30,7 +30,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -64,7 +64,10 @@ from posedyn_cli.viz import figures_bands as vb
 from posedyn_cli.viz import figures_demo as vd
 from posedyn_cli.viz.rerun_log import load_mold_mesh
 
-__all__ = ["COMPARE_METRICS", "FiguresResult", "make_figures"]
+if TYPE_CHECKING:
+    from posedyn_cli.learning.pose_ds import PoseDSModel
+
+__all__ = ["COMPARE_METRICS", "FiguresResult", "latent_spaces", "make_figures"]
 
 #: The metrics of ``compare`` drawn as bars (its keys); the machine-dependent ones are not.
 COMPARE_METRICS = (
@@ -308,7 +311,7 @@ def _demo_figure(path: Path, reference: Path | None) -> vf.Drawing:
     return drawing
 
 
-def latent_spaces(model: Any) -> v3.LatentSpaces:
+def latent_spaces(model: PoseDSModel) -> v3.LatentSpaces:
     """The demo of a fitted pose DS in the spaces A, C and B (Fig. 3).
 
     Parameters
@@ -351,6 +354,7 @@ def _spaces_figure(path: Path) -> vf.Drawing:
             path,
         )
     model = model_from_file(mf, path)
+    assert isinstance(model, pose_ds.PoseDSModel)  # the kind was checked above
     drawing = v3.spaces_figure(
         latent_spaces(model),
         title=f"Fig. 3: the trajectories in the spaces of the pose DS ({path.name})",
