@@ -13,6 +13,7 @@ Units are SI throughout (m, rad, N, s); reports convert to mm and degrees.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Annotated, Any
 
@@ -385,12 +386,57 @@ def _segment_starts(mask: NDArray[np.bool_]) -> NDArray[np.int64]:
     return np.flatnonzero(mask & ~prev)
 
 
+def hand_windows(
+    t: ArrayLike, execute: ArrayLike, hand: Sequence[tuple[float, float]]
+) -> tuple[NDArray[np.bool_], NDArray[np.int64]]:
+    """The samples during the operator's interactions and the recontact of each.
+
+    An interaction of the hand lasts from its grab to the first EXECUTE sample at or after
+    its release (the recontact, the rule of the operator's resume distance,
+    :func:`posedyn_cli.task.contact_task.operator_metrics`), to the run's end when there is
+    none; a grab after the run's end is left out.
+
+    Parameters
+    ----------
+    t : array_like, shape (M,)
+        Sample times, s, rising.
+    execute : array_like of bool, shape (M,)
+        Whether each sample is in subtask EXECUTE.
+    hand : sequence of (float, float)
+        The hand's (grab time, release time) per interaction, s.
+
+    Returns
+    -------
+    held : ndarray of bool, shape (M,)
+        The samples from a grab to its recontact (the recontact sample itself excluded).
+    recontacts : ndarray of int
+        The sample index of each recontact, in the order of ``hand`` (runs that end before
+        one give none for it).
+    """
+    tt = np.asarray(t, dtype=np.float64)
+    ex = np.flatnonzero(np.asarray(execute, dtype=bool))
+    n = len(tt)
+    held = np.zeros(n, dtype=bool)
+    recontacts: list[int] = []
+    for t_grab, t_release in hand:
+        if t_grab > tt[-1]:
+            continue
+        i_rel = min(int(np.searchsorted(tt, t_release)), n - 1)
+        later = ex[ex >= i_rel] if t_release <= tt[-1] else ex[:0]
+        end = int(later[0]) if later.size else n
+        held[(tt >= t_grab) & (np.arange(n) < end)] = True
+        if later.size:
+            recontacts.append(end)
+    return held, np.asarray(recontacts, dtype=np.int64)
+
+
 def compute_run_metrics(
     run_df: pd.DataFrame,
     events_df: pd.DataFrame,
     demo: Trajectory,
     settings: MetricSettings | None = None,
     strokes: ArrayLike | None = None,
+    hand: Sequence[tuple[float, float]] = (),
 ) -> dict[str, Any]:
     """The task metrics of one run (docs/file-contracts.md), JSON-ready (NaN where undefined).
 
@@ -413,6 +459,10 @@ def compute_run_metrics(
         ``orientation_rmse_rad``, ``force_rmse_n``) and each interaction's
         ``stroke_grab``/``stroke_recontact``; its release point is measured on the stroke
         it was grabbed in.
+    hand : sequence of (float, float), optional
+        The operator's (grab time, release time) of each scripted interaction, s: the
+        windows "executing independently" leave out each from its grab to its recontact
+        (:func:`hand_windows`). None: every sample is independent.
 
     Returns
     -------
@@ -433,7 +483,17 @@ def compute_run_metrics(
         ``position_max_all_m``, ``orientation_rmse_all_rad``, ``orientation_max_all_rad``
         over every sample (pulls included, as the paper's pose-error plots) and
         ``position_rmse_outside_m``, ``orientation_rmse_outside_rad`` over every sample
-        outside INTERACTION;
+        outside INTERACTION; ``max_force_error_process_n`` (max |fn − fd| over the whole
+        process, nothing left out: the paper's DMP maximum, Fig. 11) and
+        ``max_force_error_execute_n`` (over every EXECUTE sample, the contact's first
+        samples included: "when the robot tracks the desired force", Fig. 13);
+        *executing independently* (§3.2, Figs. 14–15): the EXECUTE samples outside the
+        hand's interactions (``hand``, from each grab to its recontact):
+        ``position_max_independent_m``, ``orientation_max_independent_rad`` over them, and
+        ``max_force_error_independent_n`` over them less the first ``settle_time`` of the
+        run and after each recontact (the contact's onset, as the paper's "except for the
+        beginning of motion"), with ``max_force_error_independent_at`` the share of the
+        demo path (arc parameter / length, 0 … 1) where that maximum lies;
         ``final_distance_m`` and ``end_reached`` (within ``completion_tolerance`` of the
         demo's last position; whether the run *completed* is the outcome's to say,
         :func:`posedyn_cli.outcome.decide_outcome`); ``coverage`` (share of the demo path
@@ -506,6 +566,17 @@ def compute_run_metrics(
     outside = sub != int(Subtask.INTERACTION)
     since_start = t - t[0]
     after_start = execute & (since_start >= st.settle_time)
+    held, recontacts = hand_windows(t, execute, hand)
+    independent = execute & ~held
+    settling = np.zeros(n, dtype=bool)
+    for i in recontacts:
+        settling |= (t >= t[i]) & (t < t[i] + st.settle_time)
+    independent_force = independent & (since_start >= st.settle_time) & ~settling
+    abs_err = np.abs(ferr)
+    independent_at = math.nan
+    if independent_force.any() and path.length > 0:
+        rows = np.flatnonzero(independent_force)
+        independent_at = float(arc[rows[np.argmax(abs_err[rows])]] / path.length)
 
     final_distance = float(np.linalg.norm(pos[-1] - path.positions[-1]))
     extra: dict[str, float] = {}
@@ -544,6 +615,12 @@ def compute_run_metrics(
         "orientation_max_all_rad": _max(ori_err),
         "position_rmse_outside_m": _rms(pos_err[outside]),
         "orientation_rmse_outside_rad": _rms(ori_err[outside]),
+        "max_force_error_process_n": _max(abs_err[outside]),
+        "max_force_error_execute_n": _max(abs_err[execute]),
+        "position_max_independent_m": _max(pos_err[independent]),
+        "orientation_max_independent_rad": _max(ori_err[independent]),
+        "max_force_error_independent_n": _max(abs_err[independent_force]),
+        "max_force_error_independent_at": independent_at,
         "contact_onsets": int(starts.size),
         "first_contact_time_s": float(t[starts[0]] - t[0]) if starts.size else math.nan,
         "max_impact_force_n": impact,

@@ -396,7 +396,8 @@ def _measured(
     """The run's events, metrics, outcome and facts."""
     bounds = settings.strokes
     events = run_events(log, plan.script.events(until=float(run_df["t"].iloc[-1])))
-    metrics = compute_run_metrics(run_df, events, demo, settings.metrics, bounds)
+    hand = [(g.t_grab, g.t_release) for g in plan.script.grabs]
+    metrics = compute_run_metrics(run_df, events, demo, settings.metrics, bounds, hand)
     metrics.update(operator_metrics(run_df, plan.script, demo, bounds))
     if bounds is not None:
         facts["stroke_bounds"] = [int(b) for b in bounds]
