@@ -105,12 +105,18 @@ def test_table_mean_std_and_aborted(runs: dict[str, list[Path]], tmp_path: Path)
     assert dmp[8] == "1/2" and dmp[10] == "85.0 ± 7.1"
     assert "contact force 52.1 N over the sensor range (50 N)" in md
     assert "ds-nominal-3" in md
-    # the paper's figures, each beside ours and the windows of both
-    assert "| ds | nominal | force RMSE (N) | 1.04 | whole process (Fig. 9) | " in md
-    assert "| ds | interaction | max abs force error (N) | 4.50 |" in md
+    # the paper's figures, each in the paper's window, and those that cannot be compared
+    assert (
+        "| ds | nominal | force RMSE (N) | 1.04 | 'the whole process of the experiment' "
+        "(Fig. 9) | " in md
+    )
+    inter = "| ds | interaction | max abs force error (N), and where | 4.50, near the endpoint |"
+    assert inter in md
     assert "| ds | interaction | max position error (mm) | 20 |" in md
     assert "| ds | interaction | max orientation error (deg) | 2.0 |" in md
     assert "| ds | free-start | max abs force error (N) | 4.44 |" in md
+    apart = md.index("Figures that cannot be compared with ours, and why:")
+    assert md.index("| ds | free-start | time to reach contact (s) | 7 |") > apart
     assert "0.50 ± 0.10" in res.output  # the table is printed too
     assert md.index("| ds | nominal | 3 | 1 |") < md.index("| dmp | interaction |")
     csv = pd.read_csv(tmp_path / "c.csv")

@@ -10,6 +10,7 @@ from posedyn_cli.report.tables import (
     aborted_table,
     incomplete_table,
     left_out_table,
+    paper_apart_table,
     paper_table,
     results_table,
     side_by_side_table,
@@ -73,10 +74,14 @@ def markdown_document(rows: Sequence[Row], runs: Sequence[RunDir]) -> str:
             "## The paper's figures",
             "",
             "Real UR5e, paper §3.2 (Actuators 2023, 12(4):179), each beside ours (simulated cell, "
-            "mean ± sd over the row's runs that were not aborted) and the window each is taken "
-            "over.",
+            "mean ± sd over the row's usable runs) taken over the paper's own window: the "
+            "window in the paper's words, then the samples of ours that make it.",
             "",
             paper_table(rows),
+            "",
+            "Figures that cannot be compared with ours, and why:",
+            "",
+            paper_apart_table(rows),
             "",
             "## Definitions",
             "",
@@ -89,6 +94,10 @@ def markdown_document(rows: Sequence[Row], runs: Sequence[RunDir]) -> str:
             "- Max abs force error 'after 0.5 s' leaves out the first 0.5 s after each contact "
             "onset (ours); 'after motion start' leaves out only the first 0.5 s of the run (the "
             "paper's 'except for the beginning of motion'); both over the execute subtask.",
+            "- Executing independently (the paper's interaction run): the execute samples "
+            "outside each of the hand's interactions, from its grab to the recontact after "
+            "its release; its max force error also leaves out the first 0.5 s of the run and "
+            "after each recontact (the contact's onset).",
             "- Completion: the run's outcome is `completed`: it ended within the completion "
             "tolerance (3 mm) of the demo's end point, traversed at least the completion "
             "coverage (90 %) of the demo path in contact and lasted at least the completion "
@@ -145,6 +154,10 @@ def side_by_side_document(chains: Sequence[Chain]) -> str:
             f"### {c.label}: the paper's figures beside ours",
             "",
             paper_table(c.rows),
+            "",
+            f"### {c.label}: the paper's figures that cannot be compared, and why",
+            "",
+            paper_apart_table(c.rows),
             "",
         ]
     return "\n".join(parts)

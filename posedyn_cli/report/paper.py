@@ -39,15 +39,24 @@ class PaperFigure:
     paper : str
         The paper's value, as printed.
     paper_window : str
-        Over which samples the paper took it.
+        Over which samples the paper took it, in its words.
+    samples : str
+        The samples of ours that make that window (empty: no metric of ours).
     source : str
-        Our ``metrics.json`` key beside it (empty: a qualitative statement, no number).
+        Our ``metrics.json`` key taken over them (empty: nothing of ours to show).
     scale : float
-        From SI to the paper's unit.
+        From SI to the report unit.
     digits : int
         Decimals of ours.
-    our_window : str
-        Over which samples ours is taken.
+    apart : str
+        Why the figure cannot be compared with ours (empty: it can); such a figure is
+        listed apart, ours beside it for information.
+    versus : str
+        Another planner: ours is the count of repeats, paired by seed, whose ``source`` is
+        below that planner's in the same scenario (empty: the mean ± sd of ``source``).
+    where : str
+        A second ``metrics.json`` key, a share of the demo path (0 … 1), shown as where
+        ours lies (empty: none).
     """
 
     planner: str
@@ -55,13 +64,16 @@ class PaperFigure:
     figure: str
     paper: str
     paper_window: str
+    samples: str
     source: str
     scale: float
     digits: int
-    our_window: str
+    apart: str = ""
+    versus: str = ""
+    where: str = ""
 
 
-#: The keys of a figure entry.
+#: The keys every figure entry has.
 _KEYS = frozenset(
     {
         "planner",
@@ -69,16 +81,18 @@ _KEYS = frozenset(
         "figure",
         "paper",
         "paper_window",
+        "samples",
         "source",
         "unit",
         "digits",
-        "our_window",
     }
 )
+#: The keys an entry may have (text, empty when absent).
+_OPTIONAL = frozenset({"apart", "versus", "where"})
 
 
 def _text(entry: Mapping[str, str | int], key: str, i: int) -> str:
-    value = entry[key]
+    value = entry.get(key, "")
     if not isinstance(value, str):
         raise ValueError(f"paper figure {i}: {key} must be a string, got {value!r}")
     return value
@@ -92,8 +106,9 @@ def load_paper_figures(
     Parameters
     ----------
     entries : iterable of mapping
-        Each with the text keys of :class:`PaperFigure`, ``unit`` (a key of
-        :data:`UNIT_SCALES`) and ``digits`` (an int >= 0); by default the paper's
+        Each with the text keys of :class:`PaperFigure` (``apart``, ``versus`` and
+        ``where`` optional), ``unit`` (a key of :data:`UNIT_SCALES`) and ``digits`` (an
+        int >= 0); by default the paper's
         (:data:`posedyn_cli.report.paper_figures.FIGURES`).
 
     Returns
@@ -104,31 +119,43 @@ def load_paper_figures(
     ------
     ValueError
         If an entry lacks a key or has another, a text key is not a string, the unit is
-        unknown or ``digits`` is not an int >= 0 (naming the entry's index).
+        unknown, ``digits`` is not an int >= 0, a compared figure has no ``source`` or no
+        ``samples``, or an entry with ``versus`` or ``where`` is listed apart (naming the
+        entry's index).
     """
     out: list[PaperFigure] = []
     for i, e in enumerate(entries):
-        if set(e) != _KEYS:
-            wrong = sorted(set(e) ^ _KEYS)
+        keys = set(e)
+        if not keys >= _KEYS or not keys <= _KEYS | _OPTIONAL:
+            wrong = sorted((_KEYS - keys) | (keys - _KEYS - _OPTIONAL))
             raise ValueError(f"paper figure {i}: missing or unknown keys {wrong}")
         unit, digits = _text(e, "unit", i), e["digits"]
         if unit not in UNIT_SCALES:
             raise ValueError(f"paper figure {i}: unit {unit!r} is not one of {list(UNIT_SCALES)}")
         if isinstance(digits, bool) or not isinstance(digits, int) or digits < 0:
             raise ValueError(f"paper figure {i}: digits must be an int >= 0, got {digits!r}")
-        out.append(
-            PaperFigure(
-                planner=_text(e, "planner", i),
-                scenario=_text(e, "scenario", i),
-                figure=_text(e, "figure", i),
-                paper=_text(e, "paper", i),
-                paper_window=_text(e, "paper_window", i),
-                source=_text(e, "source", i),
-                scale=UNIT_SCALES[unit],
-                digits=digits,
-                our_window=_text(e, "our_window", i),
-            )
+        f = PaperFigure(
+            planner=_text(e, "planner", i),
+            scenario=_text(e, "scenario", i),
+            figure=_text(e, "figure", i),
+            paper=_text(e, "paper", i),
+            paper_window=_text(e, "paper_window", i),
+            samples=_text(e, "samples", i),
+            source=_text(e, "source", i),
+            scale=UNIT_SCALES[unit],
+            digits=digits,
+            apart=_text(e, "apart", i),
+            versus=_text(e, "versus", i),
+            where=_text(e, "where", i),
         )
+        if not f.apart and not (f.source and f.samples):
+            raise ValueError(
+                f"paper figure {i}: a compared figure needs its source and samples "
+                "(or apart: why it cannot be compared)"
+            )
+        if f.apart and (f.versus or f.where):
+            raise ValueError(f"paper figure {i}: a figure listed apart has no versus or where")
+        out.append(f)
     return tuple(out)
 
 

@@ -8,13 +8,13 @@ none, and ``completed/runs`` for the completion.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 
 import pandas as pd
 
 from posedyn_cli.io.run_dir import RunDir
 from posedyn_cli.report.columns import METRICS, MetricColumn
-from posedyn_cli.report.paper import PAPER_FIGURES
+from posedyn_cli.report.paper import PAPER_FIGURES, PaperFigure
 from posedyn_cli.report.statistics import (
     PLANNER_ORDER,
     SCENARIO_ORDER,
@@ -32,6 +32,7 @@ __all__ = [
     "aborted_table",
     "incomplete_table",
     "left_out_table",
+    "paper_apart_table",
     "paper_table",
     "result_frame",
     "results_table",
@@ -148,34 +149,94 @@ def _raw(run: RunDir, source: str) -> float:
     return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else math.nan
 
 
+def _mean_sd(values: Sequence[float], digits: int) -> str:
+    st = summarize(values)
+    if not st.n:
+        return "—"
+    text = f"{st.mean:.{digits}f}"
+    if math.isfinite(st.std):
+        text += f" ± {st.std:.{digits}f}"
+    return text
+
+
+def _line(cells: Sequence[str]) -> str:
+    """A Markdown table line, a ``|`` inside a cell escaped."""
+    return "| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |"
+
+
+def _nearer(row: Row, other: Row | None, source: str) -> str:
+    """How many seeds give ``row`` a smaller ``source`` than ``other`` (NaN: farthest)."""
+    if other is None:
+        return "—"
+    theirs = {r.metrics.get("seed"): _raw(r, source) for r in other.runs}
+    pairs = [
+        (_raw(r, source), theirs[r.metrics.get("seed")])
+        for r in row.runs
+        if r.metrics.get("seed") in theirs
+    ]
+    if not pairs:
+        return "—"
+    won = sum(math.isfinite(a) and (not math.isfinite(b) or a < b) for a, b in pairs)
+    return f"{won}/{len(pairs)} (paired by seed)"
+
+
+def _ours(f: PaperFigure, by_key: Mapping[tuple[str, str], Row]) -> str:
+    """Our value of figure ``f``: mean ± sd over the row's usable runs, a count of
+    repeats for a yes/no key or a ``versus`` figure, ``—`` when there is none."""
+    row = by_key.get((f.planner, f.scenario))
+    if row is None or not f.source:
+        return "—"
+    if f.versus:
+        return _nearer(row, by_key.get((f.versus, f.scenario)), f.source)
+    flags = [r.metrics.get(f.source) for r in row.runs]
+    if flags and all(isinstance(v, bool) for v in flags):
+        return f"{sum(bool(v) for v in flags)}/{len(flags)}"
+    ours = _mean_sd([_raw(r, f.source) * f.scale for r in row.runs], f.digits)
+    if f.where and ours != "—":
+        at = summarize([100.0 * _raw(r, f.where) for r in row.runs])
+        if at.n:
+            ours += f", at {at.mean:.0f} % of the path"
+            if math.isfinite(at.std):
+                ours += f" (sd {at.std:.0f} %)"
+    return ours
+
+
 def paper_table(rows: Sequence[Row] = ()) -> str:
-    """The paper's figures (:data:`~posedyn_cli.report.paper.PAPER_FIGURES`), each beside
-    ours (mean ± sd over a row's usable runs) and the windows of both."""
+    """The paper's figures that compare with ours
+    (:data:`~posedyn_cli.report.paper.PAPER_FIGURES` not listed apart), each beside ours
+    taken over the paper's window: the window in the paper's words, the samples of ours
+    that make it, ours (mean ± sd over a row's usable runs) and its ``metrics.json`` key."""
     by_key = {(r.planner, r.scenario): r for r in rows}
     lines = [
-        "| planner | scenario | figure | paper | paper's window | ours | our window |",
+        "| planner | scenario | figure | paper | paper's window | ours over | ours | key |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for f in PAPER_FIGURES:
+        if f.apart:
+            continue
+        cells = [f.planner, f.scenario, f.figure, f.paper, f.paper_window, f.samples]
+        cells += [_ours(f, by_key), f"`{f.source}`"]
+        lines.append(_line(cells))
+    return "\n".join(lines)
+
+
+def paper_apart_table(rows: Sequence[Row] = ()) -> str:
+    """The paper's figures that cannot be compared with ours, each with why, and ours
+    (when there is a metric of ours) for information."""
+    by_key = {(r.planner, r.scenario): r for r in rows}
+    lines = [
+        "| planner | scenario | figure | paper | paper's window | why not compared "
+        "| ours, for information |",
         "|---|---|---|---|---|---|---|",
     ]
     for f in PAPER_FIGURES:
-        row = by_key.get((f.planner, f.scenario))
-        ours = "—"
-        if row is not None and f.source:
-            vals = [_raw(r, f.source) * f.scale for r in row.runs]
-            st = summarize(vals)
-            if st.n:
-                ours = f"{st.mean:.{f.digits}f}"
-                if math.isfinite(st.std):
-                    ours += f" ± {st.std:.{f.digits}f}"
-                if f.source == "coverage" and row.runs:
-                    done = sum(bool(r.metrics.get("completed")) for r in row.runs)
-                    ours += f" (completed {done}/{row.n_runs})"
-        lines.append(
-            "| "
-            + " | ".join(
-                [f.planner, f.scenario, f.figure, f.paper, f.paper_window, ours, f.our_window]
-            )
-            + " |"
-        )
+        if not f.apart:
+            continue
+        ours = _ours(f, by_key)
+        if f.source and ours != "—":
+            ours += f" (`{f.source}`: {f.samples})"
+        cells = [f.planner, f.scenario, f.figure, f.paper, f.paper_window, f.apart, ours]
+        lines.append(_line(cells))
     return "\n".join(lines)
 
 
