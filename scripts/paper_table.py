@@ -3,6 +3,7 @@
 Usage::
 
     python scripts/paper_table.py [--build build/paper] [-o docs/results/paper-table.md]
+        [--made-by "make paper"]
 
 Reads every run directory under ``BUILD/runs/`` (``make paper`` writes them; any chain
 works, one pipeline per build), groups them into planner × scenario rows as ``posedyn
@@ -11,7 +12,8 @@ tables: the figures that compare with ours, each with the paper's window in its 
 samples of ours that make that window, ours (mean ± sd over the row's usable runs) and
 its ``metrics.json`` key; then the figures that cannot be compared, each with why. The
 figures and windows are data (``posedyn_cli/report/paper_figures.py``); the windows are
-defined in docs/paper-mode.md. The file names the command that wrote it.
+defined in docs/paper-mode.md. The file names the command that wrote it and, with
+``--made-by``, the one that made the runs.
 
 Exit 2 for a ``--build`` without run directories or an unwritable ``-o``, 1 for a
 malformed run directory or runs of different pipelines; nothing is written then.
@@ -20,6 +22,7 @@ malformed run directory or runs of different pipelines; nothing is written then.
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 from pathlib import Path
 
@@ -47,15 +50,16 @@ def runs_table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def document(rows: list[Row], runs: list[RunDir], command: str) -> str:
+def document(rows: list[Row], runs: list[RunDir], command: str, made_by: str = "") -> str:
     """The whole Markdown file: provenance, the runs, both tables."""
     first = runs[0]
+    made = f" (made by `{made_by}`)" if made_by else ""
     return "\n".join(
         [
             f"<!-- {command} -->",
             "# The paper's figures beside ours, by window",
             "",
-            f"Written by `{command}` from {len(runs)} run(s) of pipeline "
+            f"Written by `{command}` from {len(runs)} run(s){made} of pipeline "
             f"`{first.metrics.get('pipeline')}` (sha256 `{first.pipeline_sha256[:16]}`), "
             f"code `{str(first.metrics.get('code_sha256', '?'))[:16]}`. Paper: Actuators "
             "2023, 12(4):179, §3.2 (one real UR5e run per figure unless it says ten "
@@ -84,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--build", type=Path, default=DEFAULT_BUILD, help="build dir with runs/")
     ap.add_argument("-o", "--out", type=Path, default=DEFAULT_OUT, help="Markdown to write")
+    ap.add_argument("--made-by", default="", help="the command that made the runs, recorded")
     args = ap.parse_args(argv)
     root = args.build / "runs"
     dirs = sorted(p for p in root.glob("[!.]*") if p.is_dir()) if root.is_dir() else []
@@ -109,7 +114,9 @@ def main(argv: list[str] | None = None) -> int:
         command += f" --build {args.build}"
     if args.out != DEFAULT_OUT:
         command += f" -o {args.out}"
-    text = document(rows, runs, command)
+    if args.made_by:
+        command += f" --made-by {shlex.quote(args.made_by)}"
+    text = document(rows, runs, command, args.made_by)
     with atomic_path(args.out) as tmp:
         tmp.write_text(text)
     print(f"wrote {args.out}")

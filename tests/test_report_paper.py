@@ -194,10 +194,14 @@ def test_the_script_writes_both_tables_and_names_its_command(
 ) -> None:
     build = rows[0].runs[0].path.parents[2]
     out = tmp_path / "paper-table.md"
-    assert _script().main(["--build", str(build), "-o", str(out)]) == 0
+    made = ["--made-by", "make paper REPEATS=2"]
+    assert _script().main(["--build", str(build), "-o", str(out), *made]) == 0
     text = out.read_text()
-    command = f"python scripts/paper_table.py --build {build} -o {out}"
+    command = (
+        f"python scripts/paper_table.py --build {build} -o {out} --made-by 'make paper REPEATS=2'"
+    )
     assert text.startswith(f"<!-- {command} -->")
+    assert "from 9 run(s) (made by `make paper REPEATS=2`) of pipeline" in text
     assert "## Figures compared, each in the paper's window" in text
     assert "## Figures that cannot be compared, and why" in text
     assert "| ds | interaction | 3 | 3 | 0 | 0 |" in text
