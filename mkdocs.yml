@@ -84,6 +84,7 @@ nav:
           - Paper vs layup, side by side: results/paper-vs-layup.md
           - Paper with an implicit eq. 17: results/paper-implicit-interaction.md
           - Paper's figures by window: results/paper-table.md
+          - Paper's figures by window, layup: results/paper-table-layup.md
           - Switches on layup.toml: results/switches-layup.md
           - Switches on paper.toml: results/switches-paper.md
           - Switches on realistic.toml: results/switches-realistic.md
