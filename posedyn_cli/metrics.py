@@ -462,7 +462,7 @@ def compute_run_metrics(
     hand : sequence of (float, float), optional
         The operator's (grab time, release time) of each scripted interaction, s: the
         windows "executing independently" leave out each from its grab to its recontact
-        (:func:`hand_windows`). None: every sample is independent.
+        (:func:`hand_windows`). Empty (the default): no sample is the hand's.
 
     Returns
     -------
