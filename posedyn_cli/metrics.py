@@ -410,8 +410,8 @@ def hand_windows(
     held : ndarray of bool, shape (M,)
         The samples from a grab to its recontact (the recontact sample itself excluded).
     recontacts : ndarray of int
-        The sample index of each recontact, in the order of ``hand`` (runs that end before
-        one give none for it).
+        The sample index of each interaction's recontact, in the order of ``hand``, −1
+        where the run ended before it; none for a grab after the run's end.
     """
     tt = np.asarray(t, dtype=np.float64)
     ex = np.flatnonzero(np.asarray(execute, dtype=bool))
@@ -425,8 +425,7 @@ def hand_windows(
         later = ex[ex >= i_rel] if t_release <= tt[-1] else ex[:0]
         end = int(later[0]) if later.size else n
         held[(tt >= t_grab) & (np.arange(n) < end)] = True
-        if later.size:
-            recontacts.append(end)
+        recontacts.append(end if later.size else -1)
     return held, np.asarray(recontacts, dtype=np.int64)
 
 
@@ -494,6 +493,8 @@ def compute_run_metrics(
         run and after each recontact (the contact's onset, as the paper's "except for the
         beginning of motion"), with ``max_force_error_independent_at`` the share of the
         demo path (arc parameter / length, 0 … 1) where that maximum lies;
+        ``release_to_recontact_s`` (per interaction of the hand that began in the run, the
+        time from its let-go to its recontact, NaN when the run ended first);
         ``final_distance_m`` and ``end_reached`` (within ``completion_tolerance`` of the
         demo's last position; whether the run *completed* is the outcome's to say,
         :func:`posedyn_cli.outcome.decide_outcome`); ``coverage`` (share of the demo path
@@ -569,8 +570,13 @@ def compute_run_metrics(
     held, recontacts = hand_windows(t, execute, hand)
     independent = execute & ~held
     settling = np.zeros(n, dtype=bool)
-    for i in recontacts:
+    for i in recontacts[recontacts >= 0]:
         settling |= (t >= t[i]) & (t < t[i] + st.settle_time)
+    begun = [t_release for t_grab, t_release in hand if t_grab <= t[-1]]
+    back = [
+        float(t[i] - t_release) if i >= 0 else math.nan
+        for i, t_release in zip(recontacts, begun, strict=True)
+    ]
     independent_force = independent & (since_start >= st.settle_time) & ~settling
     abs_err = np.abs(ferr)
     independent_at = math.nan
@@ -621,6 +627,7 @@ def compute_run_metrics(
         "orientation_max_independent_rad": _max(ori_err[independent]),
         "max_force_error_independent_n": _max(abs_err[independent_force]),
         "max_force_error_independent_at": independent_at,
+        "release_to_recontact_s": back,
         "contact_onsets": int(starts.size),
         "first_contact_time_s": float(t[starts[0]] - t[0]) if starts.size else math.nan,
         "max_impact_force_n": impact,

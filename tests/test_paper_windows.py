@@ -22,6 +22,7 @@ NEW_KEYS = {
     "orientation_max_independent_rad",
     "max_force_error_independent_n",
     "max_force_error_independent_at",
+    "release_to_recontact_s",
 }
 
 
@@ -84,7 +85,7 @@ def test_hand_windows_run_from_the_grab_to_the_recontact() -> None:
     held2, rec2 = hand_windows(t, execute, [(1.0, 2.0), (10.0, 11.0)])
     assert np.array_equal(held2, held) and rec2.tolist() == [250]
     held3, rec3 = hand_windows(t, execute, [(5.0, 7.0)])
-    assert rec3.size == 0 and np.array_equal(np.flatnonzero(held3), np.arange(500, 600))
+    assert rec3.tolist() == [-1] and np.array_equal(np.flatnonzero(held3), np.arange(500, 600))
 
 
 def test_executing_independently_leaves_out_the_hand_and_the_contact_onsets() -> None:
@@ -96,6 +97,12 @@ def test_executing_independently_leaves_out_the_hand_and_the_contact_onsets() ->
     # force: the held 40 N, the start's and the recontact's impacts are out: the 4 N at 5.4 s
     assert m["max_force_error_independent_n"] == pytest.approx(4.0, abs=1e-12)
     assert m["max_force_error_independent_at"] == pytest.approx(0.9, abs=1e-9)
+    assert m["release_to_recontact_s"] == pytest.approx([0.5])  # let go 2.0 s, back 2.5 s
+    late = compute_run_metrics(df, events_frame([]), demo, hand=[(1.0, 2.0), (5.0, 7.0), (9, 9.5)])
+    assert late["release_to_recontact_s"][0] == pytest.approx(0.5)
+    assert len(late["release_to_recontact_s"]) == 2 and math.isnan(
+        late["release_to_recontact_s"][1]
+    )
     # the windows beside it: every EXECUTE sample keeps the held toggle's 30 N error, and
     # so does the motion-start window (only the run's first 0.5 s out)
     assert m["max_force_error_execute_n"] == pytest.approx(30.0)

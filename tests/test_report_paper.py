@@ -88,6 +88,7 @@ def rows(tmp_path_factory: pytest.TempPathFactory) -> list[Row]:
     base = tmp_path_factory.mktemp("paper-table")
     dirs = []
     ds = [(0.01, 4.0, 0.9), (0.05, 5.0, 0.95), (0.02, 6.0, 1.0)]
+    back = [[0.5, 0.7], [0.7, 0.9], [0.6, None]]
     for seed, (resume, force, at) in enumerate(ds):
         dirs.append(
             make_run_dir(
@@ -99,6 +100,7 @@ def rows(tmp_path_factory: pytest.TempPathFactory) -> list[Row]:
                     "operator_resume_distance_max_m": resume,
                     "max_force_error_independent_n": force,
                     "max_force_error_independent_at": at,
+                    "release_to_recontact_s": back[seed],
                 },
             )
         )
@@ -174,6 +176,10 @@ def test_the_apart_list_says_why_and_shows_ours_for_information(rows: list[Row])
     assert c[3] == "7" and c[5].startswith("another start pose and demo")
     assert c[6].startswith("1.25 (`first_contact_time_s`: run start to the first entry")
     assert cells(table, "ds", "free-start", "α when contact is reached")[6] == "—"
+    # one value per interaction: each one's mean ± sd (the run that never came back: none)
+    back = cells(table, "ds", "interaction", "release to recontact (s)")[6]
+    assert back.startswith("0.60 ± 0.10 and 0.80 ± 0.14 (`release_to_recontact_s`: ")
+    assert cells(table, "dmp", "interaction", "release to recontact (s)")[6] == "—"
     apart = [f for f in PAPER_FIGURES if f.apart]
     assert len(table.splitlines()) == 2 + len(apart) and len(apart) == 5
     lines = table.splitlines()

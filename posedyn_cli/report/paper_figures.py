@@ -279,9 +279,9 @@ FIGURES: tuple[dict[str, str | int], ...] = (
         "figure": "release to recontact (s)",
         "paper": "5.2 and 8.0 (t2→t3, t5→t6)",
         "paper_window": "each interaction (Figs. 14–15)",
-        "samples": "",
-        "source": "",
-        "unit": "",
+        "samples": "each interaction of the hand: its let-go to the next entry into execute",
+        "source": "release_to_recontact_s",
+        "unit": "s",
         "digits": 2,
         "apart": "another release pose and demo: the paper's hand lets go at a height it "
         "does not state, ours where the pipeline's [scenarios.interaction] pull puts it, "
@@ -305,9 +305,9 @@ FIGURES: tuple[dict[str, str | int], ...] = (
         "figure": "release to recontact (s)",
         "paper": "6.22 and 6.36 (t2′→t3′, t5′→t6′)",
         "paper_window": "each interaction (Figs. 16–17)",
-        "samples": "",
-        "source": "",
-        "unit": "",
+        "samples": "each interaction of the hand: its let-go to the next entry into execute",
+        "source": "release_to_recontact_s",
+        "unit": "s",
         "digits": 2,
         "apart": "another release pose and demo: the paper's hand lets go at a height it "
         "does not state, ours where the pipeline's [scenarios.interaction] pull puts it, "

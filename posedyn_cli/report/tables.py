@@ -144,9 +144,12 @@ def incomplete_table(rows: Sequence[Row]) -> str:
     return "\n".join(lines)
 
 
-def _raw(run: RunDir, source: str) -> float:
-    v = run.metrics.get(source)
+def _number(v: object) -> float:
     return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else math.nan
+
+
+def _raw(run: RunDir, source: str) -> float:
+    return _number(run.metrics.get(source))
 
 
 def _mean_sd(values: Sequence[float], digits: int) -> str:
@@ -181,8 +184,9 @@ def _nearer(row: Row, other: Row | None, source: str) -> str:
 
 
 def _ours(f: PaperFigure, by_key: Mapping[tuple[str, str], Row]) -> str:
-    """Our value of figure ``f``: mean ± sd over the row's usable runs, a count of
-    repeats for a yes/no key or a ``versus`` figure, ``—`` when there is none."""
+    """Our value of figure ``f``: mean ± sd over the row's usable runs (of each entry,
+    for a key that lists one value per interaction), a count of repeats for a yes/no key
+    or a ``versus`` figure, ``—`` when there is none."""
     row = by_key.get((f.planner, f.scenario))
     if row is None or not f.source:
         return "—"
@@ -191,6 +195,12 @@ def _ours(f: PaperFigure, by_key: Mapping[tuple[str, str], Row]) -> str:
     flags = [r.metrics.get(f.source) for r in row.runs]
     if flags and all(isinstance(v, bool) for v in flags):
         return f"{sum(bool(v) for v in flags)}/{len(flags)}"
+    if flags and all(isinstance(v, list) for v in flags):
+        # one value per interaction: each interaction's mean ± sd over the runs
+        lists = [[_number(x) * f.scale for x in v] for v in flags if isinstance(v, list)]
+        width = max(map(len, lists))
+        each = [_mean_sd([v[k] for v in lists if len(v) > k], f.digits) for k in range(width)]
+        return " and ".join(each) if each else "—"
     ours = _mean_sd([_raw(r, f.source) * f.scale for r in row.runs], f.digits)
     if f.where and ours != "—":
         at = summarize([100.0 * _raw(r, f.where) for r in row.runs])
