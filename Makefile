@@ -4,6 +4,9 @@
 #   make paper  the whole chain under pipelines/paper.toml (the paper's method as printed,
 #               every project addition off) in build/paper, then print its comparison and,
 #               when make demo's runs exist, both chains side by side (build/paper-vs-demo.md)
+#   make paper-scale, make layup-paper-scale  the paper's and the default chain on a task of
+#               the paper's scale (53.5 s demo; pipelines/paper-scale.toml,
+#               pipelines/layup-paper-scale.toml) in build/paper-scale, build/layup-paper-scale
 #   make zigzag, make wiping  tasks of many strokes (a zig-zag layup, a wiping raster) in
 #               build/zigzag and build/wiping: DS one stroke per pass against DMP and offline
 #   make test   set up the environment if needed, run ruff, the test suite and the golden
@@ -45,7 +48,7 @@ SCENARIOS := nominal free-start interaction
 export OPENBLAS_NUM_THREADS := 1
 export OMP_NUM_THREADS := 1
 
-.PHONY: demo paper test test-fast lint typecheck warm known-mutants mutate venv mold plans \
+.PHONY: demo paper paper-scale layup-paper-scale test test-fast lint typecheck warm known-mutants mutate venv mold plans \
         runs golden-check golden-compare golden-update paper-golden-update golden-write clean \
         realistic zigzag wiping lock test-latest docs
 
@@ -196,6 +199,19 @@ paper: $(STAMP)
 	@if [ -d build/runs ]; then \
 	  $(POSEDYN) compare $(PAPER_BUILD)/runs/*/ build/runs/*/ --side-by-side \
 	    -o build/paper-vs-demo.md > /dev/null && echo "wrote build/paper-vs-demo.md"; fi
+
+# The task at the paper's scale (docs/pipelines.md#paper-scale): make paper-scale runs
+# pipelines/paper-scale.toml (paper.toml with a 53.5 s, 20-33 N demo, the free start and the
+# operator's times of §3.2) in build/paper-scale, make layup-paper-scale the same scale tables
+# on layup.toml in build/layup-paper-scale; the DS, the DMP and the offline playback, with
+# interaction-ds (the paper's DS-run operator, Figs. 14-15) beside interaction (its DMP run's,
+# Figs. 16-17). scripts/scale_table.py puts them beside make paper's and make demo's runs.
+PAPER_SCALE_CHAINS    := paper-scale layup-paper-scale
+PAPER_SCALE_SCENARIOS := nominal free-start interaction interaction-ds
+$(PAPER_SCALE_CHAINS): $(STAMP)
+	$(MAKE) --no-print-directory -j$(MAKE_JOBS) BUILD=build/$@ PIPELINE=pipelines/$@.toml \
+	  PLANNERS="$(PAPER_PLANNERS)" SCENARIOS="$(PAPER_SCALE_SCENARIOS)" build/$@/comparison.md
+	@cat build/$@/comparison.md
 
 # ---------------------------------------------------------------- tests and golden metrics
 test: $(STAMP)

@@ -5,10 +5,11 @@ Usage::
     .venv/bin/python scripts/pipeline_keys.py [--out docs/results/pipeline-keys.md]
 
 Reads the pipelines' data (``tomllib``: comments play no part) and prints, for each of
-``paper``, ``realistic``, ``zigzag`` and ``wiping``, the keys it sets that ``layup.toml``
-does not (with their value), the keys whose value differs (both values) and the keys it
-leaves out (which then take the code's default). A reader sees in one table what a
-pipeline is beyond the shipped layup chain, e.g. the realistic cell's own tables and keys.
+``paper``, ``paper-scale``, ``realistic``, ``zigzag`` and ``wiping``, the keys it sets
+that ``layup.toml`` does not (with their value), the keys whose value differs (both
+values) and the keys it leaves out (which then take the code's default). A reader sees
+in one table what a pipeline is beyond the shipped layup chain, e.g. the realistic cell's
+own tables and keys.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = "layup"
-OTHERS = ("paper", "realistic", "zigzag", "wiping")
+OTHERS = ("paper", "paper-scale", "realistic", "zigzag", "wiping")
 
 
 def flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -8,7 +8,7 @@ missing, unknown or mistyped key is a ConfigError naming the file and the dotted
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Annotated
 
 from posedyn_cli.config import PipelineFile, section
@@ -272,7 +272,8 @@ class InteractionSpec:
     Attributes
     ----------
     at : float
-        When the hand grabs the handle, as a fraction of the demo duration after the start.
+        When the hand grabs the handle after the run's start: a fraction of the demo
+        duration, or seconds when the scenario's ``grab_times`` is ``"s"``.
     pull : 3 floats
         Where the hand takes the handle, m: a displacement from the grip point at the grab,
         in the tool axes at that moment (−z is off the mold, y along the motion).
@@ -283,7 +284,14 @@ class InteractionSpec:
     """
 
     at: Annotated[
-        float, Range(0, 100, "1", "a fraction of the demo's duration (a run is at most 100 x it)")
+        float,
+        Range(
+            0,
+            100,
+            "1 or s",
+            "a fraction of the demo's duration (a run is at most 100 x it); "
+            "seconds with the scenario's grab_times = 's'",
+        ),
     ]
     pull: Annotated[Three, Range(-0.85, 0.85, "m", "a hand's pull within the UR5e's 0.85 m reach")]
     pull_time: Annotated[
@@ -329,6 +337,10 @@ class ScenarioConfig:
         Unit of every interaction's ``hold_time``: seconds, or fractions of the demo's
         duration (holds scaled to the demo as the paper's, §3.2); ``pull_time`` is always
         in seconds (a hand's pull does not get faster on a shorter demo).
+    grab_times : {"demo", "s"}
+        Unit of every interaction's ``at``: fractions of the demo's duration (the
+        default), or seconds after the run's start (the paper's t1, t4 of Figs. 14–17,
+        for a demo of the paper's duration).
     description : str
         One line for reports.
     """
@@ -345,6 +357,7 @@ class ScenarioConfig:
     settle_time: Annotated[float, _SETTLE] = 0.5
     interactions: list[InteractionSpec] = field(default_factory=list)
     hold_times: str = "s"
+    grab_times: str = "demo"
     description: str = ""
 
     @property
@@ -355,19 +368,22 @@ class ScenarioConfig:
         return self.start_offset == 0 and not any(self.start_shift) and not any(self.start_rotation)
 
     def interactions_for(self, duration: float) -> list[InteractionSpec]:
-        """The interactions with ``hold_time`` in seconds for a demo duration (s)."""
+        """The interactions for a demo duration (s): ``hold_time`` in seconds, ``at`` a
+        fraction of ``duration`` (a grab given in seconds becomes ``at / duration``)."""
+        specs = list(self.interactions)
+        if self.grab_times == "s":
+            specs = [replace(i, at=i.at / duration) for i in specs]
         if self.hold_times == "s":
-            return list(self.interactions)
-        return [
-            InteractionSpec(i.at, i.pull, i.pull_time, i.hold_time * duration)
-            for i in self.interactions
-        ]
+            return specs
+        return [InteractionSpec(i.at, i.pull, i.pull_time, i.hold_time * duration) for i in specs]
 
     def __post_init__(self) -> None:
         if not self.start_offset >= 0:
             raise ValueError("start_offset must be >= 0")
         if self.hold_times not in ("s", "demo"):
             raise ValueError("hold_times must be 's' or 'demo'")
+        if self.grab_times not in ("s", "demo"):
+            raise ValueError("grab_times must be 's' or 'demo'")
         if not all(math.isfinite(v) for v in (*self.start_shift, *self.start_rotation)):
             raise ValueError("start_shift and start_rotation must be finite")
         if not self.settle_time >= 0:
