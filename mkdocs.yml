@@ -83,6 +83,7 @@ nav:
           - Interaction, every repeat: results/interaction-repeats.md
           - Paper vs layup, side by side: results/paper-vs-layup.md
           - Paper with an implicit eq. 17: results/paper-implicit-interaction.md
+          - Short vs paper scale: results/paper-scale.md
           - Switches on layup.toml: results/switches-layup.md
           - Switches on paper.toml: results/switches-paper.md
           - Switches on realistic.toml: results/switches-realistic.md

@@ -2,20 +2,24 @@
 
 Usage::
 
-    make paper REPEATS=N && make paper-scale REPEATS=N
-    .venv/bin/python scripts/scale_table.py --short build/paper --paper-scale build/paper-scale \\
-        [--out docs/results/paper-scale.md]
+    make paper REPEATS=N && make demo REPEATS=N
+    make paper-scale REPEATS=N && make layup-paper-scale REPEATS=N
+    .venv/bin/python scripts/scale_table.py [--pair paper=build/paper:build/paper-scale]
+        [--pair layup=build:build/layup-paper-scale] [--out docs/results/paper-scale.md]
 
-Reads each chain's ``BUILD/demo2.parquet`` and ``BUILD/runs/PLANNER-SCENARIO/rep-XX/
-metrics.json`` (``pipelines/paper.toml`` and ``pipelines/paper-scale.toml``) and prints
-two tables. The demos: duration, the contact force's range over 1 s windows (the
-demo's 0.6 N jitter averaged out) and the share of samples where 0.18 F_demo, the desired
-force while reaching (eq. 13, §3.2), clears the 3 N contact rule. The runs, for every
-planner and scenario of either chain: how many completed, how many a safety stop ended,
-the force RMSE over the whole process outside the operator's holds (the paper's window,
-§3.2; mean ± sd over the repeats that were not stopped), the time to the first contact of
-the free start (the paper's 7 s, Fig. 13) and, under interaction, when the tool is back
-in contact after each let-go (the paper's t3, t6 of Fig. 15 and t3', t6' of Fig. 17).
+Each ``--pair LABEL=SHORT:SCALE`` names the build directory of a short chain and of its
+paper-scale chain (default: ``paper.toml`` beside ``paper-scale.toml`` and ``layup.toml``
+beside ``layup-paper-scale.toml``). Reads each chain's ``BUILD/demo2.parquet`` and
+``BUILD/runs/PLANNER-SCENARIO/rep-XX/metrics.json`` and prints the demos (duration, the
+contact force's range over 1 s windows, the demo's 0.6 N jitter averaged out, and the
+share of samples where 0.18 F_demo, the desired force while reaching, eq. 13 and §3.2,
+clears the 3 N contact rule) and, for each pair, every planner and scenario of either
+chain: how many runs completed, how many a safety stop ended, the force RMSE over the
+whole process outside the operator's holds (the paper's window, §3.2; mean ± sd over the
+runs that were not stopped), the time to the first contact of the free start (the paper's
+7 s, Fig. 13) and, under interaction, the time from each let-go of the hand to the
+recontact (the paper's t3 - t2, t6 - t5 of Figs. 14-15 and t3' - t2', t6' - t5' of Figs.
+16-17; mean ± sd over the runs that got there).
 """
 
 from __future__ import annotations
@@ -32,13 +36,14 @@ import pandas as pd
 
 PLANNERS = ("ds", "dmp", "offline")
 SCENARIOS = ("nominal", "free-start", "interaction", "interaction-ds")
-#: The paper's times for the rows where it has them (§3.2): first contact of the free start
-#: (Fig. 13), the recontacts after the let-gos of the DS run (Fig. 15: t3, t6) and of the
-#: DMP run (Fig. 17: t3', t6'), s.
+#: The paper's times for the rows where it has them (§3.2), s: the first contact of the
+#: free start (Fig. 13) and the time from each let-go to the recontact in the DS run
+#: (Figs. 14-15: t3 - t2 = 27.3 - 22.1, t6 - t5 = 57.7 - 49.7) and the DMP run (Figs. 16-17:
+#: t3' - t2' = 31.07 - 24.85, t6' - t5' = 59.01 - 52.65).
 PAPER_TIMES = {
     ("ds", "free-start"): "7",
-    ("ds", "interaction-ds"): "27.3, 57.7",
-    ("dmp", "interaction"): "31.07, 59.01",
+    ("ds", "interaction-ds"): "5.2, 8.0",
+    ("dmp", "interaction"): "6.22, 6.36",
 }
 #: The contact rule (N) and the desired force's share while reaching (§3.2).
 CONTACT_FORCE, REACH_ALPHA = 3.0, 0.18
@@ -81,7 +86,8 @@ def demo_row(label: str, build: Path) -> str:
 
 
 def _times(runs: list[dict[str, Any]], scenario: str) -> str:
-    """First contact (free start) or each recontact after a let-go (interaction), s."""
+    """First contact (free start), or the time from each let-go to the recontact
+    (interaction), s."""
     if scenario == "free-start":
         return _mean_sd([_num(m.get("first_contact_time_s")) for m in runs], "{:.1f}")
     if not scenario.startswith("interaction"):
@@ -92,9 +98,10 @@ def _times(runs: list[dict[str, Any]], scenario: str) -> str:
         vals = []
         for m in runs:
             ops = m.get("operator_interactions") or []
-            vals.append(_num(ops[i].get("t_recontact_s")) if i < len(ops) else math.nan)
+            op = ops[i] if i < len(ops) else {}
+            vals.append(_num(op.get("t_recontact_s")) - _num(op.get("t_release_s")))
         cols.append(_mean_sd(vals, "{:.1f}"))
-    return ", ".join(cols)
+    return ", ".join(cols) or "—"
 
 
 def run_cells(runs: list[dict[str, Any]], scenario: str) -> list[str]:
@@ -109,18 +116,12 @@ def run_cells(runs: list[dict[str, Any]], scenario: str) -> list[str]:
     return [f"{done} / {n}", f"{len(stops)} / {n}", rmse, _times(runs, scenario) or ""]
 
 
-def scale_table(short: Path, paper_scale: Path) -> str:
-    """Both tables as Markdown."""
+def runs_table(short: Path, paper_scale: Path) -> list[str]:
+    """The runs of one short chain beside its paper-scale chain, as Markdown lines."""
     lines = [
-        "| chain | demo duration (s) | contact force, 1 s means (N) | "
-        "samples with 0.18 F_demo ≥ 3 N |",
-        "|---|---|---|---|",
-        demo_row("short (`paper.toml`)", short),
-        demo_row("paper scale (`paper-scale.toml`)", paper_scale),
-        "",
         "| planner | scenario | completed: short | paper scale | stopped: short | "
         "paper scale | force RMSE, whole process (N): short | paper scale | "
-        "first contact / recontacts (s): short | paper scale | paper (s) |",
+        "first contact / let-go to recontact (s): short | paper scale | paper (s) |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for planner in PLANNERS:
@@ -132,30 +133,72 @@ def scale_table(short: Path, paper_scale: Path) -> str:
             cells = [ca[0], cb[0], ca[1], cb[1], ca[2], cb[2], ca[3], cb[3]]
             paper = PAPER_TIMES.get((planner, scenario), "")
             lines.append(f"| {planner} | {scenario} | " + " | ".join(cells) + f" | {paper} |")
+    return lines
+
+
+def scale_table(pairs: list[tuple[str, Path, Path]]) -> str:
+    """The demos of every chain, then each pair's runs, as Markdown."""
+    lines = [
+        "# The short scenarios beside the paper-scale ones",
+        "",
+        "Each chain's demo 2, then each pair's runs (`scripts/scale_table.py`). Completed: "
+        "the outcome `completed` (end reached, 90 % of the path in contact); stopped: a "
+        "safety stop. Force RMSE over the whole process outside the operator's holds (the "
+        "paper's window, §3.2), mean ± sd over the runs not stopped. Free start: time to "
+        "the first contact; interaction: the time from each let-go of the hand to the "
+        "tool's recontact, mean ± sd over the runs that got there (stopped ones "
+        "included). The paper's column: Fig. 13 (7 s), Figs. 14-15 (t3 - t2, t6 - t5) "
+        "and Figs. 16-17 (t3' - t2', t6' - t5').",
+        "",
+        "| chain | demo duration (s) | contact force, 1 s means (N) | "
+        "samples with 0.18 F_demo ≥ 3 N |",
+        "|---|---|---|---|",
+    ]
+    for label, short, scale in pairs:
+        lines.append(demo_row(f"{label}, short (`{short}`)", short))
+        lines.append(demo_row(f"{label}, paper scale (`{scale}`)", scale))
+    for label, short, scale in pairs:
+        lines += ["", f"**{label}**: `{short}` (short) beside `{scale}` (paper scale)", ""]
+        lines += runs_table(short, scale)
     return "\n".join(lines) + "\n"
+
+
+def _pair(text: str) -> tuple[str, Path, Path]:
+    label, sep, dirs = text.partition("=")
+    short, sep2, scale = dirs.partition(":")
+    if not (sep and sep2 and label and short and scale):
+        raise argparse.ArgumentTypeError(f"expected LABEL=SHORT:SCALE, got {text!r}")
+    return label, Path(short), Path(scale)
+
+
+DEFAULT_PAIRS = [
+    ("paper.toml", Path("build/paper"), Path("build/paper-scale")),
+    ("layup.toml", Path("build"), Path("build/layup-paper-scale")),
+]
 
 
 def main(argv: list[str] | None = None) -> int:
     """Print the tables (and write them with ``--out``)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--short", type=Path, default=Path("build/paper"), help="make paper's BUILD")
     ap.add_argument(
-        "--paper-scale",
-        type=Path,
-        default=Path("build/paper-scale"),
-        help="make paper-scale's BUILD",
+        "--pair",
+        type=_pair,
+        action="append",
+        default=None,
+        metavar="LABEL=SHORT:SCALE",
+        help="a short chain's build dir and its paper-scale one (repeatable)",
     )
     ap.add_argument("--out", type=Path, default=None, help="also write the tables here")
     args = ap.parse_args(argv)
-    for build in (args.short, args.paper_scale):
-        if not (build / "runs").is_dir():
-            print(f"{build}/runs: no runs (make paper / make paper-scale first)", file=sys.stderr)
-            return 1
-    body = scale_table(args.short, args.paper_scale)
-    text = (
-        "<!-- made by: .venv/bin/python scripts/scale_table.py "
-        f"--short {args.short} --paper-scale {args.paper_scale} -->\n" + body
-    )
+    pairs = args.pair or DEFAULT_PAIRS
+    for _, short, scale in pairs:
+        for build in (short, scale):
+            if not (build / "runs").is_dir():
+                print(f"{build}/runs: no runs (run its make target first)", file=sys.stderr)
+                return 1
+    body = scale_table(pairs)
+    command = " ".join(f"--pair {label}={short}:{scale}" for label, short, scale in pairs)
+    text = f"<!-- made by: .venv/bin/python scripts/scale_table.py {command} -->\n" + body
     print(body, end="")
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
