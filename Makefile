@@ -126,10 +126,11 @@ $(WARM): | $(STAMP)
 
 warm: $(WARM) $(WARM_CELL)
 
-# DS_FIT_ARGS: more fit options for the DS (make zigzag: --strokes auto).
+# DS_FIT_ARGS: more fit options for the DS (make zigzag: --strokes auto). The pipeline's
+# [fit] table sets the DS's form (pipelines/paper.toml: the paper's; docs/paper-mode.md).
 DS_FIT_ARGS ?=
-$(BUILD)/model-ds.npz: $(BUILD)/demo2.parquet $(CODE_STAMP) | $(WARM)
-	$(POSEDYN) fit $< --method ds $(DS_FIT_ARGS) -o $@
+$(BUILD)/model-ds.npz: $(BUILD)/demo2.parquet $(PIPELINE) $(CODE_STAMP) | $(WARM)
+	$(POSEDYN) fit $< --method ds --pipeline $(PIPELINE) $(DS_FIT_ARGS) -o $@
 
 $(BUILD)/model-dmp.npz: $(BUILD)/demo2.parquet $(CODE_STAMP)
 	$(POSEDYN) fit $< --method dmp --dmp-variant joint7 -o $@

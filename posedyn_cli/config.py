@@ -38,6 +38,7 @@ KNOWN_TABLES: dict[str, tuple[str, ...] | None] = {
     "scenarios": None,
     "metrics": None,
     "realism": None,
+    "fit": None,
 }
 
 

@@ -36,14 +36,22 @@ def get(data: dict[str, Any], dotted: str) -> Any:
 
 
 def with_value(data: dict[str, Any], dotted: str, value: Any) -> dict[str, Any]:
-    """A copy of ``data`` with ``table.sub.key`` set to ``value`` (``ABSENT``: removed)."""
+    """A copy of ``data`` with ``table.sub.key`` set to ``value`` (``ABSENT``: removed, and
+    with it each table the removal leaves empty)."""
     out = copy.deepcopy(data)
     *tables, key = dotted.split(".")
     node = out
+    path = []
     for t in tables:
+        path.append((node, t))
         node = node.setdefault(t, {})
     if value is ABSENT:
         node.pop(key, None)
+        # a table left empty goes too, as if the file never had it
+        for parent, t in reversed(path):
+            if parent[t]:
+                break
+            del parent[t]
     else:
         node[key] = value
     return out

@@ -7,16 +7,21 @@ Usage::
         [--repeats 10] [--jobs 2] [--out docs/results/switches-layup.md]
 
 Takes the pipeline as it is (the base row), then flips one switch at a time (on → off for
-the project's pipeline, off → on for pipelines/paper.toml) and runs the DS (``BUILD/model-
-ds.npz`` on ``BUILD/demo2.parquet``) on the scenarios ``nominal`` and ``interaction`` with
-``--repeats`` seeded repeats (seeds 1 …, as ``make demo``). Prints a Markdown table and
-writes it to ``--out``. Any pipeline with the same tables can be measured, e.g. another
-cell: ``--pipeline pipelines/other.toml``.
+the project's pipeline, off → on for pipelines/paper.toml) and runs the DS on
+``BUILD/demo2.parquet`` on the scenarios ``nominal`` and ``interaction`` with ``--repeats``
+seeded repeats (seeds 1 …, as ``make demo``). The DS of each configuration is fitted from
+``BUILD/demo2.parquet`` under that configuration's ``[fit]`` table (``posedyn fit
+--pipeline``, as the Makefile's chains fit it), so a fit-time switch (``Switch.fit``) is
+measured on its own model; configurations with the same ``[fit]`` table share one fit.
+``--only`` takes switch names separated by commas. Prints a Markdown table and writes it to
+``--out``. Any pipeline with the same tables can be measured, e.g. another cell:
+``--pipeline pipelines/other.toml``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import tempfile
@@ -30,17 +35,20 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pipeline_toml as pt  # noqa: E402
 
 from posedyn_cli.io.golden import reason_pattern  # noqa: E402
+from posedyn_cli.stages.fit import run_fit  # noqa: E402
 from posedyn_cli.stages.reproduce import reproduce  # noqa: E402
 
 
 @dataclass(frozen=True)
 class Switch:
-    """A departure from the paper: its name, key, value when on (project) and off (paper)."""
+    """A departure from the paper: its name, key, value when on (project) and off (paper);
+    ``fit``: the key is read by ``posedyn fit`` (a ``[fit]`` key), so flipping it refits."""
 
     name: str
     key: str
     on: Any
     off: Any
+    fit: bool = False
 
 
 SWITCHES = (
@@ -51,6 +59,12 @@ SWITCHES = (
     Switch("reach force floor", "supervisor.reach_force_floor", 4.5, 0.0),
     Switch("planner speed caps", "reproduce.planner_speed_caps", True, False),
     Switch("controller speed caps", "reproduce.controller_speed_caps", True, False),
+    Switch("g1/g2 form", "fit.orientation_maps", pt.ABSENT, "iterative", fit=True),
+    Switch("gamma1 count", "fit.gamma1_divisor", pt.ABSENT, "N", fit=True),
+    Switch("latent P", "fit.p_ratio", pt.ABSENT, 1.0, fit=True),
+    Switch("start pin", "fit.start_pin", pt.ABSENT, False, fit=True),
+    Switch("eq. 13 lookup", "reproduce.force_lookup", pt.ABSENT, "nearest"),
+    Switch("interaction wrench", "supervisor.interaction_wrench", "operator", "inner"),
 )
 SCENARIOS = ("nominal", "interaction")
 
@@ -70,14 +84,31 @@ def _fmt(v: float, digits: int) -> str:
     return "—" if not math.isfinite(v) else f"{v:.{digits}f}"
 
 
+def fit_model(pipeline: Path, demo: Path, models: dict[str, Path], tmp: Path) -> Path:
+    """The DS fitted from ``demo`` under the pipeline's ``[fit]`` table (one fit per table)."""
+    table = json.dumps(pt.load(pipeline).get("fit", {}), sort_keys=True)
+    if table not in models:
+        out = tmp / f"model-ds-{len(models)}.npz"
+        run_fit(demo, out, method="ds", pipeline=pipeline)
+        models[table] = out
+    return models[table]
+
+
 def measure(
-    pipeline: Path, build: Path, scenario: str, repeats: int, jobs: int, out: Path
+    pipeline: Path,
+    build: Path,
+    scenario: str,
+    repeats: int,
+    jobs: int,
+    out: Path,
+    model: Path | None = None,
 ) -> dict[str, float]:
-    """Run the DS on one scenario and average the figures of the table over the repeats."""
+    """Run the DS on one scenario and average the figures of the table over the repeats
+    (``model``: the DS model file; default ``BUILD/model-ds.npz``)."""
     res = reproduce(
         pipeline,
         build / "demo2.parquet",
-        build / "model-ds.npz",
+        model if model is not None else build / "model-ds.npz",
         "ds",
         scenario,
         out,
@@ -173,7 +204,7 @@ def main(argv: list[str] | None = None) -> int:
         "--build",
         type=Path,
         default=Path("build"),
-        help="directory holding demo2.parquet and model-ds.npz",
+        help="directory holding demo2.parquet (the DS is fitted from it per configuration)",
     )
     ap.add_argument("--repeats", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
@@ -183,7 +214,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="also write the table here")
     args = ap.parse_args(argv)
     base = pt.load(args.pipeline)
-    chosen = [s for s in SWITCHES if args.only is None or s.name in args.only.split(",")]
+    names = None if args.only is None else [n.strip() for n in args.only.split(",")]
+    unknown = sorted(set(names or ()) - {s.name for s in SWITCHES})
+    if unknown:
+        ap.error(f"--only: no switch {unknown[0]!r} (switches: {', '.join(s.name for s in SWITCHES)})")
+    chosen = [s for s in SWITCHES if names is None or s.name in names]
+    models: dict[str, Path] = {}
     rows: list[tuple[str, dict[str, dict[str, float]]]] = []
     with tempfile.TemporaryDirectory(prefix="posedyn-switches-") as tmp:
         configs = [
@@ -200,9 +236,16 @@ def main(argv: list[str] | None = None) -> int:
             configs.append((f"{sw.name} {'off' if now == 'on' else 'on'} (only)", flipped))
         for k, (label, data) in enumerate(configs):
             path = pt.write(data, Path(tmp) / f"config-{k}.toml")
+            model = fit_model(path, args.build / "demo2.parquet", models, Path(tmp))
             cells = {
                 sc: measure(
-                    path, args.build, sc, args.repeats, args.jobs, Path(tmp) / f"runs-{k}-{sc}"
+                    path,
+                    args.build,
+                    sc,
+                    args.repeats,
+                    args.jobs,
+                    Path(tmp) / f"runs-{k}-{sc}",
+                    model,
                 )
                 for sc in SCENARIOS
             }

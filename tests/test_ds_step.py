@@ -54,6 +54,11 @@ def _step(pos, quat=IDENTITY, gate: float = 0.0, dt: float = DT, floor: float = 
         10.0,
         floor,
         out,
+        10.0,
+        10.0,
+        0.0,
+        np.zeros((0, 7)),
+        np.zeros((0, 7)),
     )
     return out
 

@@ -12,6 +12,8 @@ from posedyn_cli.learning.settings import (
     DEFAULT_MAX_LINEAR_SPEED,
     DMP_VARIANTS,
     FORCE_LAM_RANGE,
+    GAMMA1_DIVISORS,
+    ORIENTATION_MAPS,
     MAX_DMP_WEIGHTS,
     MAX_MAPS,
     DmpSettings,
@@ -62,6 +64,9 @@ def _command_line(ctx: click.Context) -> str:
     parts = ["posedyn fit", str(ctx.params["demo"]), "-o", str(ctx.params["output"])]
     unused = _unused_options(ctx.params["method"])
     for name, value in ctx.params.items():
+        if name == "start_pin" and value is not None:
+            parts += ["--start-pin", "true" if value else "false"]
+            continue
         if isinstance(value, bool):  # a flag: named only when given
             if value:
                 parts.append(f"--{name.replace('_', '-')}")
@@ -156,6 +161,40 @@ def _command_line(ctx: click.Context) -> str:
     ),
 )
 @click.option(
+    "--orientation-maps",
+    type=click.Choice(ORIENTATION_MAPS),
+    **deferred(
+        "DS: g1 a spline over the latent line and g2 its closed form, or both fitted by "
+        "the iterative method (the paper's, eq. 10).",
+        PoseDSSettings.orientation_maps,
+    ),
+)
+@click.option(
+    "--gamma1-divisor",
+    type=click.Choice(GAMMA1_DIVISORS),
+    **deferred(
+        "DS: the sample count n of eq. 12, gamma1 = |x1| / (n dt |x|) (the paper's: N).",
+        PoseDSSettings.gamma1_divisor,
+    ),
+)
+@click.option(
+    "--start-pin",
+    type=click.BOOL,
+    metavar="true|false",
+    **deferred(
+        "DS: pin h1 at the demo's start point with one extra map (false: the end pin only, "
+        "the iterative method as printed).",
+        PoseDSSettings.start_pin,
+    ),
+)
+@click.option(
+    "--pipeline",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Pipeline file whose [fit] table sets the DS's form (orientation_maps, "
+    "gamma1_divisor, p_ratio, start_pin); an option given here wins over its key.",
+)
+@click.option(
     "--no-force",
     is_flag=True,
     default=False,
@@ -184,6 +223,10 @@ def command(
     p_ratio: float | None,
     force_lam: float | None,
     resume_gate: float | None,
+    orientation_maps: str | None,
+    gamma1_divisor: str | None,
+    start_pin: bool | None,
+    pipeline: str | None,
     no_force: bool,
     accept: str | None,
     strokes: str | None,
@@ -206,6 +249,10 @@ def command(
         dmp_weights=dmp_weights,
         force_lam=force_lam,
         resume_gate=resume_gate,
+        orientation_maps=orientation_maps,
+        gamma1_divisor=gamma1_divisor,
+        start_pin=start_pin,
+        pipeline=pipeline,
         no_force=no_force,
         accept=accept,
         strokes=strokes,

@@ -10,7 +10,9 @@ periods, value ranges), are in :mod:`posedyn_cli.learning`.
 Kinds and versions:
 
 ``model-ds``/1
-    The pose DS (:mod:`posedyn_cli.learning.pose_ds`); statistics in SI.
+    The pose DS (:mod:`posedyn_cli.learning.pose_ds`); statistics in SI. A DS fitted with
+    the iterative orientation maps (``settings.orientation_maps = "iterative"``) also
+    holds ``g1_maps`` and ``g2_maps`` (K1/K2, 7: centres, rotation vectors, ρ).
 ``model-strokes``/1
     A sequence of pose DSs, one per stroke of one demo
     (:mod:`posedyn_cli.learning.stroke_ds`): the whole demo once, and per stroke ``i`` its
@@ -88,7 +90,11 @@ MODEL_DS_ARRAYS: dict[str, ArraySpec] = {
     "demo_quaternions": ArraySpec((N, 4)),
     "force_smoothed": ArraySpec((N,), required=False),
     "force_raw": ArraySpec((N,), required=False),
+    "g1_maps": ArraySpec((Dim("K1", MAP_COUNT_RANGE), 7), required=False),
+    "g2_maps": ArraySpec((Dim("K2", MAP_COUNT_RANGE), 7), required=False),
 }
+#: The optional orientation maps of a ``model-ds`` file (the iterative g1 and g2).
+_DS_ORIENTATION_MAPS = ("g1_maps", "g2_maps")
 
 #: Arrays of a ``model-dmp`` file (versions 1 and 2); ``weights`` is (7 or 6, n_weights),
 #: checked against the settings when the model is rebuilt, and bounded in magnitude (weights
@@ -284,8 +290,9 @@ def ds_to_file(fields: Mapping[str, Any], meta: Mapping[str, Any]) -> ModelFile:
         The DS's fields: the map's arrays under ``h1_*`` (``h1_centers``, ``h1_vectors``,
         ``h1_rhos``, ``h1_scale``), the arrays ``x_end``, ``q_end``, ``x_a1``, ``rot_b1``,
         ``g1_coef``, ``demo_t``, ``demo_positions``, ``demo_quaternions``; ``dt``,
-        ``n_samples``, ``duration`` (s), ``settings`` (a plain dict), ``stats`` (SI), and
-        ``force_values``/``force_raw``/``force_lam`` (all ``None`` without a force).
+        ``n_samples``, ``duration`` (s), ``settings`` (a plain dict), ``stats`` (SI),
+        ``force_values``/``force_raw``/``force_lam`` (all ``None`` without a force), and
+        ``g1_maps``/``g2_maps`` (``None`` for the spline form).
     meta : mapping
         Caller's metadata (provenance, command); the keys ``method``, ``dt``,
         ``n_samples``, ``duration``, ``settings``, ``stats`` and ``force_lam`` are set here.
@@ -297,6 +304,9 @@ def ds_to_file(fields: Mapping[str, Any], meta: Mapping[str, Any]) -> ModelFile:
     if fields["force_values"] is not None:
         arrays["force_smoothed"] = fields["force_values"]
         arrays["force_raw"] = fields["force_raw"]
+    for name in _DS_ORIENTATION_MAPS:
+        if fields.get(name) is not None:
+            arrays[name] = fields[name]
     header = {
         **dict(meta),
         "method": "ds",
@@ -337,6 +347,10 @@ def ds_from_file(model: ModelFile) -> dict[str, Any]:
     for k in _DS_ARRAY_FIELDS:
         fields[k] = np.asarray(arrays[k], dtype=np.float64)
     fields["g1_coef"] = np.ascontiguousarray(fields["g1_coef"])
+    for name in _DS_ORIENTATION_MAPS:
+        fields[name] = (
+            np.ascontiguousarray(arrays[name], dtype=np.float64) if name in arrays else None
+        )
     fields.update(dt=meta.get("dt"), settings=dict(settings), stats=dict(stats))
     fields["force_values"] = fields["force_raw"] = fields["force_lam"] = None
     if "force_smoothed" in arrays:

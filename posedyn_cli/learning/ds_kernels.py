@@ -24,6 +24,7 @@ def _kernel_modules() -> None:
     """Import the modules that define the DS kernels (so :data:`KERNELS` is complete)."""
     import posedyn_cli.learning.diffeo  # noqa: F401
     import posedyn_cli.learning.pose_ds_step  # noqa: F401
+    import posedyn_cli.learning.rotation_maps  # noqa: F401
 
 
 def is_cached(names: tuple[str, ...] | None = None) -> bool:
@@ -70,7 +71,7 @@ def warm_up(announce: Callable[[str], None] | None = None) -> float:
     import numpy as np
 
     from posedyn_cli.learning.diffeo import FitSettings, fit_diffeomorphism
-    from posedyn_cli.learning.pose_ds import fit_pose_ds
+    from posedyn_cli.learning.pose_ds import PoseDSSettings, fit_pose_ds
 
     if announce is not None and not is_cached():
         announce(f"compiling the DS kernels with numba (once, then cached {cache_place()}) ...")
@@ -83,6 +84,10 @@ def warm_up(announce: Callable[[str], None] | None = None) -> float:
     h.jacobian(pos)
     h.inverse(pos)
     model = fit_pose_ds(s, pos, quat)
+    model.planner().step(pos[0], quat[0], 0.02)
+    # the iterative orientation maps (the paper's form of g1 and g2)
+    tiny = PoseDSSettings(matching=FitSettings(n_maps=3), orientation_maps="iterative")
+    model = fit_pose_ds(s, pos, quat, settings=tiny)
     model.planner().step(pos[0], quat[0], 0.02)
     return time.perf_counter() - tic
 

@@ -13,12 +13,18 @@ point and at the origin, :mod:`posedyn_cli.learning.diffeo`), ``q_B = g1(x_A) �
 
 ``g2`` has a closed form on the latent line: ``g2(x) = q_B,1^{t(x)}`` with
 ``t(x) = clip(x·x_A,1 / ‖x_A,1‖², 0, 1)``; ``g1`` is a cubic spline of the rotation vector of
-``q_B,i ⊗ q_A,i⁻¹`` over the sample index ``(N−1)(1−t)``, exact at every sample.
+``q_B,i ⊗ q_A,i⁻¹`` over the sample index ``(N−1)(1−t)``, exact at every sample. With
+``PoseDSSettings.orientation_maps = "iterative"`` both are fitted as the paper prints it,
+by the iterative method, as functions of the 3-D latent position
+(:mod:`posedyn_cli.learning.rotation_maps`); the spline is fitted and stored in both forms.
 
 Latent DS (eqs. 11–12): ``ẋ = γ1(x) P x`` with ``P = R diag(−1, −a, −a) Rᵀ`` (first column of R
-along ``x_A,1``) and ``γ1(x) = v0 / ‖x‖``, ``v0 = ‖x_A,1‖ / ((N−1) Δt)``, then ``γ1 = 1/Δt``
-within one sample spacing of the origin. Orientation: ``ω = β log(q ⊗ g2(x)⁻¹) + ω_r``,
-``β < 0``, discretised exactly.
+along ``x_A,1``) and ``γ1(x) = v0 / ‖x‖``, ``v0 = ‖x_A,1‖ / (n Δt)``, then ``γ1 = 1/Δt``
+within ``‖x_A,1‖ / n`` of the origin; ``n = N − 1`` (one latent spacing per demo period) or
+the paper's ``n = N`` (``PoseDSSettings.gamma1_divisor``). ``a = 1`` is ``P = −I``, the
+paper's (eq. 12 states the latent speed for ``‖P x‖ = ‖x‖``). Orientation:
+``ω = β log(q ⊗ g2(x)⁻¹) + ω_r``, ``β < 0``, discretised exactly. h1 is pinned at the start
+point and the origin, or at the origin alone (``PoseDSSettings.start_pin = False``).
 
 Resume gate (not in the paper): with ``x = s u + w`` (``w ⊥ u``), ``ṡ = −σ(‖w‖) γ1 s``,
 ``ẇ = −a γ1 w``, ``σ(d) = 1 / (1 + (d/d0)⁴)``, ``d0 = PoseDSSettings.resume_gate`` (0: the
@@ -61,10 +67,14 @@ from posedyn_cli.io.model_file import ModelFile
 from posedyn_cli.learning.diffeo import Diffeomorphism, fit_diffeomorphism
 from posedyn_cli.learning.force_profile import ForceProfile
 from posedyn_cli.learning.model_checks import check_demo_times, check_dt, check_unit_quaternions
+from posedyn_cli.learning.rotation_maps import RotationMaps, fit_rotation_maps
 from posedyn_cli.learning.pose_ds_step import (
     C_BETA,
     C_DEMO_DT,
+    C_G_MODE,
     C_GATE,
+    C_N_DIV,
+    C_N_PIECES,
     C_P_RATIO,
     C_Q_END,
     C_ROT_B1,
@@ -141,6 +151,9 @@ class PoseDSModel:
     settings : PoseDSSettings
     stats : dict
         Fit time (s), matching errors (m, deg), map count.
+    g1_maps, g2_maps : RotationMaps or None
+        The iteratively fitted g1 and g2 (``settings.orientation_maps = "iterative"``);
+        None for the spline form.
     """
 
     h1: Diffeomorphism
@@ -156,6 +169,8 @@ class PoseDSModel:
     force: ForceProfile | None
     settings: PoseDSSettings
     stats: dict[str, Any] = field(default_factory=dict)
+    g1_maps: RotationMaps | None = None
+    g2_maps: RotationMaps | None = None
 
     @property
     def n_samples(self) -> int:
@@ -200,6 +215,8 @@ class PoseDSModel:
             "force_values": None if self.force is None else self.force.values,
             "force_raw": None if self.force is None else self.force.raw,
             "force_lam": None if self.force is None else self.force.lam,
+            "g1_maps": None if self.g1_maps is None else self.g1_maps.maps,
+            "g2_maps": None if self.g2_maps is None else self.g2_maps.maps,
         }
 
     def save(self, path: str | Path, meta: dict[str, Any] | None = None) -> Path:
@@ -232,8 +249,18 @@ class PoseDSModel:
         check_demo_times(f["demo_t"])
         check_unit_quaternions(f["q_end"], "q_end")
         check_unit_quaternions(f["demo_quaternions"], "demo_quaternions")
+        h1 = Diffeomorphism.from_arrays(f, DS_MAP_PREFIX)
+        iterative = settings.orientation_maps == "iterative"
+        g_maps: list[RotationMaps | None] = []
+        for name in ("g1_maps", "g2_maps"):
+            if (f[name] is not None) != iterative:
+                raise ValueError(
+                    f"array {name} is {'missing' if iterative else 'present'}, but header "
+                    f"settings.orientation_maps is {settings.orientation_maps!r}"
+                )
+            g_maps.append(None if f[name] is None else RotationMaps(f[name], h1.scale))
         return cls(
-            h1=Diffeomorphism.from_arrays(f, DS_MAP_PREFIX),
+            h1=h1,
             x_end=f["x_end"],
             q_end=f["q_end"],
             x_a1=f["x_a1"],
@@ -246,6 +273,8 @@ class PoseDSModel:
             force=force,
             settings=settings,
             stats=f["stats"],
+            g1_maps=g_maps[0],
+            g2_maps=g_maps[1],
         )
 
     def planner(self, **options: Any) -> PoseDSPlanner:
@@ -336,9 +365,14 @@ def fit_pose_ds(
         raise ValueError("the demo starts where it ends")
     ti = (n - 1 - np.arange(n)) / (n - 1)
     xa = ti[:, None] * xb[0]
-    h1 = fit_diffeomorphism(xa, xb, settings.matching, pin=(0, -1))
+    pin = (0, -1) if settings.start_pin else (-1,)
+    h1 = fit_diffeomorphism(xa, xb, settings.matching, pin=pin)
     qa = quat_power(qb[0], ti)
     g1q = make_continuous(quat_mul(qb, quat_conj(qa)))
+    g1_maps = g2_maps = None
+    if settings.orientation_maps == "iterative":
+        g2_maps = fit_rotation_maps(xa, qa, h1.scale, settings.matching)
+        g1_maps = fit_rotation_maps(xa, g1q, h1.scale, settings.matching)
     rv = _rotvec_continuous(g1q)
     spline = CubicSpline(np.arange(n, dtype=np.float64), rv, axis=0, bc_type="not-a-knot")
     g1_coef = np.ascontiguousarray(spline.c, dtype=np.float64)
@@ -359,11 +393,21 @@ def fit_pose_ds(
         dt=float((t[-1] - t[0]) / (n - 1)),
         force=force,
         settings=settings,
+        g1_maps=g1_maps,
+        g2_maps=g2_maps,
     )
     # h1's errors over every sample were measured by fit_diffeomorphism (pins: start, end)
     h1s = h1.stats
-    q_fit = quat_mul(model.g1(ti), quat_power(qb[0], ti))
+    if g1_maps is not None and g2_maps is not None:
+        q_fit = quat_mul(g1_maps.at(xa), g2_maps.at(xa))
+    else:
+        q_fit = quat_mul(model.g1(ti), quat_power(qb[0], ti))
     ang = angular_distance(q_fit, qb)
+    if settings.start_pin:
+        start_error, end_error = h1s["pin_errors"][0], h1s["pin_errors"][1]
+    else:
+        start_error = float(np.linalg.norm(h1.forward(xa[0]) - xb[0]))
+        end_error = h1s["pin_errors"][0]
     model.stats = {
         "fit_time": fit_time,
         "h1_fit_time": h1.stats["fit_time"],
@@ -371,13 +415,21 @@ def fit_pose_ds(
         "matched_samples": h1s["matched_samples"],
         "position_rms": h1s["rms_error"],
         "position_max": h1s["max_error"],
-        "start_error": h1s["pin_errors"][0],
-        "end_error": h1s["pin_errors"][1],
+        "start_error": start_error,
+        "end_error": end_error,
         "orientation_rms": float(np.sqrt(np.mean(ang**2))),
         "orientation_max": float(ang.max()),
         "demo_peak_speed": float(np.max(np.linalg.norm(np.diff(x, axis=0), axis=1) / np.diff(t))),
         "demo_peak_angular_speed": float(np.max(angular_distance(q[1:], q[:-1]) / np.diff(t))),
     }
+    if g1_maps is not None and g2_maps is not None:
+        model.stats.update(
+            g1_maps=g1_maps.n_maps,
+            g2_maps=g2_maps.n_maps,
+            g1_rms=g1_maps.stats["rms_error"],
+            g2_rms=g2_maps.stats["rms_error"],
+            orientation_maps_fit_time=g1_maps.stats["fit_time"] + g2_maps.stats["fit_time"],
+        )
     return model
 
 
@@ -453,7 +505,9 @@ class PoseDSPlanner:
         self._x1_norm = float(np.linalg.norm(x1))
         self._u = np.ascontiguousarray(x1 / self._x1_norm)
         n = model.n_samples
-        self._v0 = self._x1_norm / ((n - 1) * model.dt)
+        # eq. 12's count: N − 1 latent spacings (the project's) or the paper's N
+        n_div = n - 1 if model.settings.gamma1_divisor == "N-1" else n
+        self._v0 = self._x1_norm / (n_div * model.dt)
         self._rot_b1 = np.ascontiguousarray(model.rot_b1)
         self._g1 = model.g1_coef
         self._gate = gate / self._scale
@@ -471,7 +525,13 @@ class PoseDSPlanner:
         consts[C_DEMO_DT] = float(model.dt)
         consts[C_BETA] = float(model.settings.beta)
         consts[C_GATE] = self._gate
+        consts[C_N_DIV] = float(n_div)
+        consts[C_N_PIECES] = float(n - 1)
+        consts[C_G_MODE] = 0.0 if model.g1_maps is None else 1.0
         self._consts = consts
+        empty = np.zeros((0, 7))
+        self._g1_maps = empty if model.g1_maps is None else np.ascontiguousarray(model.g1_maps.maps)
+        self._g2_maps = empty if model.g2_maps is None else np.ascontiguousarray(model.g2_maps.maps)
         self.last_capped = 0
 
     @property
@@ -530,6 +590,8 @@ class PoseDSPlanner:
             self.max_angular_speed,
             self.done_tolerance,
             self.done_angle,
+            self._g1_maps,
+            self._g2_maps,
         )
         # a new array each step: the step's fields are views of it, not copies
         self._out = out

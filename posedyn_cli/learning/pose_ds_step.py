@@ -83,6 +83,34 @@ def g1_rotvec(t: float, coef: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit_cached
+def rotation_point(x: np.ndarray, maps: np.ndarray, out: np.ndarray) -> None:
+    """An iteratively fitted orientation map at one scaled latent point ``x`` (shape 3).
+
+    ``g(x) = exp(k_K(x) u_K) ⊗ … ⊗ exp(k_1(x) u_1)``, ``k_j(x) = exp(−ρ_j² ‖x − c_j‖²)``;
+    ``maps`` has one row per map: centre ``c_j`` (3, scaled units), rotation vector ``u_j``
+    (3, rad), ``ρ_j`` (:mod:`posedyn_cli.learning.rotation_maps`). Writes the unit
+    quaternion to ``out``.
+    """
+    out[0] = 1.0
+    out[1] = 0.0
+    out[2] = 0.0
+    out[3] = 0.0
+    a = np.empty(4)
+    tmp = np.empty(4)
+    for j in range(maps.shape[0]):
+        d0 = x[0] - maps[j, 0]
+        d1 = x[1] - maps[j, 1]
+        d2 = x[2] - maps[j, 2]
+        e = maps[j, 6] * maps[j, 6] * (d0 * d0 + d1 * d1 + d2 * d2)
+        if e < 745.0:
+            k = math.exp(-e)
+            q_from_rotvec(k * maps[j, 3], k * maps[j, 4], k * maps[j, 5], a)
+            qmul(a, out, tmp)
+            for i in range(4):
+                out[i] = tmp[i]
+
+
+@njit_cached
 def step_kernel(
     pos: np.ndarray,
     quat: np.ndarray,
@@ -107,6 +135,11 @@ def step_kernel(
     w_max: float,
     floor: float,
     out: np.ndarray,
+    n_div: float,
+    n_pieces: float,
+    g_mode: float,
+    g1_maps: np.ndarray,
+    g2_maps: np.ndarray,
 ) -> None:
     """One closed-loop DS step from the measured pose (see ``PoseDSPlanner.step``).
 
@@ -116,7 +149,11 @@ def step_kernel(
     the latent off-line distance (0 disables it; see ``PoseDSSettings.resume_gate``).
     ``floor`` bounds the per-period contraction of the latent error from below: no part of
     it shrinks to less than ``floor`` times itself in one step (0: no bound; see
-    ``PoseDSPlanner``'s ``max_rate``).
+    ``PoseDSPlanner``'s ``max_rate``). ``n_div`` is the count of eq. 12 (N − 1 or N: γ1's
+    radius ``x1_norm / n_div``; the speed ``v0`` comes with it), ``n_pieces`` = N − 1 the
+    demo index range. ``g_mode`` 0: g1 is the spline ``g1_coef`` over the projected line
+    parameter and g2 the closed form ``q_B,1^t``; 1: both are the iteratively fitted maps
+    ``g1_maps``/``g2_maps`` of the 3-D latent position (:func:`rotation_point`).
     """
     qa = np.empty(4)
     qb = np.empty(4)
@@ -135,8 +172,12 @@ def step_kernel(
     inverse_point(xb, centers, vectors, rhos, lam, xa)
     s = xa[0] * u_dir[0] + xa[1] * u_dir[1] + xa[2] * u_dir[2]
     t = min(max(s / x1_norm, 0.0), 1.0)
-    g1_rotvec(t, g1_coef, r)
-    q_from_rotvec(-r[0], -r[1], -r[2], g)
+    if g_mode == 0.0:
+        g1_rotvec(t, g1_coef, r)
+        q_from_rotvec(-r[0], -r[1], -r[2], g)
+    else:
+        rotation_point(xa, g1_maps, tmp)
+        qconj(tmp, g)
     qmul(g, qb, qa)
     # latent position DS: x' = gamma1(x) P x, P = R diag(-1, -a, -a) R^T with R e1 = u
     w0 = xa[0] - s * u_dir[0]
@@ -146,7 +187,7 @@ def step_kernel(
     nx = math.sqrt(s * s + ww)
     # resume gate: return first, then resume (sigma = 1 on the line, -> 0 far off it)
     sigma = 1.0 / (1.0 + (ww / (gate * gate)) ** 2) if gate > 0.0 else 1.0
-    if nx >= x1_norm / (g1_coef.shape[1]):
+    if nx >= x1_norm / n_div:
         # gamma1 = v0 / |x|: speed v0 on the line, off-line points return a times faster
         c = v0 / nx * dt
         ratio = max(1.0 - c, 0.0)  # Euler along u: exact constant speed on the line
@@ -170,20 +211,29 @@ def step_kernel(
     t_new = min(max(s_new / x1_norm, 0.0), 1.0)
     # latent orientation DS: error e = q ⊗ g2(x)^-1 decays as exp(beta dt); the feed-forward
     # is exact because the new orientation is built on g2(x_new) (g2(x) = q_B1^t(x)).
-    q_from_rotvec(rot_b1[0] * t, rot_b1[1] * t, rot_b1[2] * t, g)
+    if g_mode == 0.0:
+        q_from_rotvec(rot_b1[0] * t, rot_b1[1] * t, rot_b1[2] * t, g)
+    else:
+        rotation_point(xa, g2_maps, g)
     qconj(g, tmp)
     qmul(qa, tmp, tmp2)
     rotvec_of(tmp2, r)
     f = math.exp(beta * dt)
     q_from_rotvec(r[0] * f, r[1] * f, r[2] * f, tmp)
-    q_from_rotvec(rot_b1[0] * t_new, rot_b1[1] * t_new, rot_b1[2] * t_new, g)
+    if g_mode == 0.0:
+        q_from_rotvec(rot_b1[0] * t_new, rot_b1[1] * t_new, rot_b1[2] * t_new, g)
+    else:
+        rotation_point(xa_new, g2_maps, g)
     qa_new = np.empty(4)
     qmul(tmp, g, qa_new)
     # A -> B -> physical
     xb_new = np.empty(3)
     forward_point(xa_new, centers, vectors, rhos, xb_new)
-    g1_rotvec(t_new, g1_coef, r)
-    q_from_rotvec(r[0], r[1], r[2], g)
+    if g_mode == 0.0:
+        g1_rotvec(t_new, g1_coef, r)
+        q_from_rotvec(r[0], r[1], r[2], g)
+    else:
+        rotation_point(xa_new, g1_maps, g)
     qmul(g, qa_new, tmp)
     q_next = np.empty(4)
     qmul(q_end, tmp, q_next)
@@ -218,7 +268,7 @@ def step_kernel(
         out[3 + k] = r[k] / dt
     for k in range(4):
         out[9 + k] = q_next[k]
-    out[OUT_INDEX] = (1.0 - t) * g1_coef.shape[1]
+    out[OUT_INDEX] = (1.0 - t) * n_pieces
     for k in range(3):
         out[14 + k] = xa[k] * scale
     for k in range(4):
@@ -238,7 +288,10 @@ C_V0 = 16
 C_DEMO_DT = 17
 C_BETA = 18
 C_GATE = 19
-C_SIZE = 20
+C_N_DIV = 20
+C_N_PIECES = 21
+C_G_MODE = 22
+C_SIZE = 23
 #: The planner step's output: ``OUT_*`` of :func:`step_kernel`, then the done flag.
 OUT_DONE = OUT_SIZE
 PLANNER_OUT_SIZE = OUT_SIZE + 1
@@ -260,11 +313,14 @@ def planner_step(
     w_max: float,
     done_tolerance: float,
     done_angle: float,
+    g1_maps: np.ndarray,
+    g2_maps: np.ndarray,
 ) -> np.ndarray:
     """:func:`step_kernel` with the model's constants packed (``C_*``), and the done test.
 
-    One call per control period with 14 arguments instead of 23 (numba's dispatch cost
-    grows with each). Returns a new array (layout ``OUT_*``, ``OUT_DONE`` 1.0 when the
+    One call per control period with 16 arguments instead of 28 (numba's dispatch cost
+    grows with each); ``g1_maps``/``g2_maps`` are the iterative orientation maps (empty
+    (0, 7) arrays for the spline form). Returns a new array (layout ``OUT_*``, ``OUT_DONE`` 1.0 when the
     measured pose is within ``done_tolerance`` (m) and ``done_angle`` (rad) of the end
     pose). The done test is ``PoseDSPlanner``'s: a norm and an angle from BLAS dot
     products, as its numpy form computed them.
@@ -296,6 +352,11 @@ def planner_step(
         w_max,
         floor,
         out,
+        consts[C_N_DIV],
+        consts[C_N_PIECES],
+        consts[C_G_MODE],
+        g1_maps,
+        g2_maps,
     )
     d = np.empty(3)
     for k in range(3):

@@ -33,6 +33,8 @@ __all__ = [
     "DEFAULT_RESUME_GATE",
     "DMP_VARIANTS",
     "DONE_ANGLE",
+    "GAMMA1_DIVISORS",
+    "ORIENTATION_MAPS",
     "DONE_TOLERANCE",
     "DMP_HEADER_RANGES",
     "MAP_COUNT_RANGE",
@@ -43,6 +45,7 @@ __all__ = [
     "MAX_MAPS",
     "PINNING_MAPS",
     "PLAN_RANGES",
+    "DSFitTable",
     "DmpSettings",
     "FitSettings",
     "PoseDSSettings",
@@ -63,6 +66,12 @@ DONE_ANGLE = math.radians(1.0)
 DEFAULT_RESUME_GATE = 0.004
 #: The DMP variants: the paper's seven independent DMPs, or Ude's quaternion DMP.
 DMP_VARIANTS = ("joint7", "cartesian")
+#: The forms of the orientation maps g1 and g2 (eq. 10): the project's spline of g1 and
+#: closed-form g2, or both fitted by the iterative method as the paper prints it (§2.2).
+ORIENTATION_MAPS = ("spline", "iterative")
+#: The sample count in γ1's latent speed and near-origin radius (eq. 12): the project's N − 1
+#: (the latent line's N − 1 spacings), or the paper's N.
+GAMMA1_DIVISORS = ("N-1", "N")
 
 
 #: Most iterative maps of h1 ``fit --maps`` takes (each costs a pass over the demo; the
@@ -129,6 +138,9 @@ PLAN_RANGES: dict[str, Range] = {
         0.0, math.pi, "rad/s", "the UR5e's joints turn at most 180 deg/s", min_open=True
     ),
 }
+
+#: a ≥ 1 of the latent DS's ``P = R diag(−1, −a, −a) Rᵀ``.
+P_RATIO_RANGE = Range(1.0, 1000.0, "1", "1: isotropic; a cap 50 times the default 20")
 
 
 @dataclass(frozen=True)
@@ -202,6 +214,19 @@ class PoseDSSettings:
         d0 ≥ 0, m, of the resume gate: the along-line progress is scaled by
         ``1 / (1 + (d/d0)⁴)`` of the latent off-line distance d; 0 disables it (the
         paper's DS). Model files written before this setting existed get the default.
+    orientation_maps : {"spline", "iterative"}
+        ``"spline"``: g1 a cubic spline of the rotation vector over the latent line
+        parameter, g2 the closed form ``q_B,1^t``; ``"iterative"``: both fitted as
+        compositions of locally weighted rotations by the iterative method, functions of
+        the 3-D latent position (paper §2.2, eq. 10;
+        :mod:`posedyn_cli.learning.rotation_maps`).
+    gamma1_divisor : {"N-1", "N"}
+        The count in eq. 12's ``γ1 = ‖x_1‖ / (n Δt ‖x‖)`` and its radius ``‖x_1‖ / n``:
+        ``"N-1"`` (one latent spacing per demo period) or ``"N"`` (the paper's).
+    start_pin : bool
+        Pin h1 at the demo's start point with one extra map (the project's); false leaves
+        only the end pin that puts the equilibrium at the origin (the iterative method
+        as printed).
     """
 
     matching: FitSettings = field(default_factory=FitSettings)
@@ -209,15 +234,59 @@ class PoseDSSettings:
         float,
         Range(-100.0, 0.0, "1/s", "a decay time constant of at least 10 ms", max_open=True),
     ] = -2.0
-    p_ratio: Annotated[
-        float, Range(1.0, 1000.0, "1", "1: isotropic; a cap 50 times the default 20")
-    ] = 20.0
+    p_ratio: Annotated[float, P_RATIO_RANGE] = 20.0
     force_lam: Annotated[float | None, FORCE_LAM_RANGE] = None
     resume_gate: Annotated[
         float, Range(0.0, 1.0, "m", "a distance off the path; the cell's reach is ~1 m")
     ] = DEFAULT_RESUME_GATE
+    orientation_maps: str = "spline"
+    gamma1_divisor: str = "N-1"
+    start_pin: bool = True
 
     def __post_init__(self) -> None:
+        _check_choices(self)
+        _check_ranges(self)
+
+
+def _check_choices(obj: PoseDSSettings | DSFitTable) -> None:
+    """Raise ValueError naming the first of the DS's form settings with a bad value."""
+    if obj.orientation_maps not in ORIENTATION_MAPS:
+        raise ValueError(
+            f"orientation_maps {obj.orientation_maps!r}, expected one of "
+            + ", ".join(ORIENTATION_MAPS)
+        )
+    if obj.gamma1_divisor not in GAMMA1_DIVISORS:
+        raise ValueError(
+            f"gamma1_divisor {obj.gamma1_divisor!r}, expected one of " + ", ".join(GAMMA1_DIVISORS)
+        )
+    if not isinstance(obj.start_pin, bool):
+        raise ValueError(f"start_pin {obj.start_pin!r}, expected true or false")
+
+
+@dataclass(frozen=True)
+class DSFitTable:
+    """The pipeline's ``[fit]`` table: the pose DS's form, as ``posedyn fit --pipeline``
+    reads it (an option given on the command line wins over its key).
+
+    Each key is one of the switches of docs/paper-mode.md; its default is the project's
+    form, so a pipeline without the table fits exactly as ``fit`` without ``--pipeline``.
+
+    Attributes
+    ----------
+    orientation_maps, gamma1_divisor, start_pin
+        As :class:`PoseDSSettings`.
+    p_ratio : float
+        a in ``P = R diag(−1, −a, −a) Rᵀ``; 1 is ``P = −I``, the P for which eq. 12's γ1
+        gives the latent speed it states in every direction (the paper's).
+    """
+
+    orientation_maps: str = "spline"
+    gamma1_divisor: str = "N-1"
+    p_ratio: Annotated[float, P_RATIO_RANGE] = 20.0
+    start_pin: bool = True
+
+    def __post_init__(self) -> None:
+        _check_choices(self)
         _check_ranges(self)
 
 

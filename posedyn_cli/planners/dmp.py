@@ -63,8 +63,12 @@ class DmpMethod(NothingToPrepare):
         return model_from_file(model_file, path)
 
     def planner(self, model: Any, demo: Trajectory, options: RunOptions) -> Planner:
-        """The DMP's planner with the run's speed caps."""
+        """The DMP's planner with the run's speed caps and eq. 13 lookup."""
         planner: Planner = model.planner(**options.caps)
+        if options.force_lookup == "nearest":
+            from posedyn_cli.learning.nearest_force import NearestDemoForce
+
+            planner = NearestDemoForce(planner, model.demo_positions)
         return planner
 
     def run_name(self, model: Any) -> str:

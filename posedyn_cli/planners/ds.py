@@ -14,6 +14,7 @@ from posedyn_cli.io.model_codecs import STROKES_KIND
 from posedyn_cli.io.model_file import ModelFile
 from posedyn_cli.io.trajectory import Trajectory
 from posedyn_cli.learning import pose_ds
+from posedyn_cli.learning.nearest_force import NearestDemoForce
 from posedyn_cli.learning.settings import FitSettings, PoseDSSettings
 from posedyn_cli.planners.method import RunOptions
 from posedyn_cli.planners.method import given as _given
@@ -38,6 +39,9 @@ class PoseDSMethod:
         "beta",
         "p_ratio",
         "resume_gate",
+        "orientation_maps",
+        "gamma1_divisor",
+        "start_pin",
         "strokes",
     )
     error_kind: str = "matching"
@@ -53,6 +57,9 @@ class PoseDSMethod:
         p_ratio: float | None = None,
         force_lam: float | None = None,
         resume_gate: float | None = None,
+        orientation_maps: str | None = None,
+        gamma1_divisor: str | None = None,
+        start_pin: bool | None = None,
         **others: Any,
     ) -> PoseDSSettings:
         """:class:`PoseDSSettings` from ``fit``'s options (None: the default)."""
@@ -62,7 +69,15 @@ class PoseDSMethod:
         try:
             return PoseDSSettings(
                 matching=FitSettings(**given),
-                **_given(beta=beta, p_ratio=p_ratio, force_lam=force_lam, resume_gate=resume_gate),
+                **_given(
+                    beta=beta,
+                    p_ratio=p_ratio,
+                    force_lam=force_lam,
+                    resume_gate=resume_gate,
+                    orientation_maps=orientation_maps,
+                    gamma1_divisor=gamma1_divisor,
+                    start_pin=start_pin,
+                ),
             )
         except ValueError as exc:
             raise ConfigError(f"fit settings: {exc}") from None
@@ -114,10 +129,12 @@ class PoseDSMethod:
         return model_from_file(model_file, path)
 
     def planner(self, model: Any, demo: Trajectory, options: RunOptions) -> Planner:
-        """The model's planner with the run's caps, resume gate and rate cap."""
+        """The model's planner with the run's caps, resume gate, rate cap and eq. 13 lookup."""
         gate = {} if options.resume_gate is None else {"resume_gate": options.resume_gate}
         rate = {"max_rate": options.max_rate} if options.max_rate else {}
         planner: Planner = model.planner(**options.caps, **gate, **rate)
+        if options.force_lookup == "nearest":
+            planner = NearestDemoForce(planner, model.demo_positions)
         return planner
 
     def run_name(self, model: Any) -> str:

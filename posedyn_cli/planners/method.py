@@ -36,6 +36,9 @@ class RunOptions:
         The offline playback's mode.
     offline_feedback_gain : float
         Its pose feedback gain, 1/s.
+    force_lookup : {"planner", "nearest"}
+        Eq. 13's desired force at the planner's own demo index, or at the demo sample
+        nearest the current position (the paper's; the DS and the DMP).
     """
 
     max_linear_speed: float = math.inf
@@ -44,6 +47,7 @@ class RunOptions:
     max_rate: float | None = None
     offline_playback: str = "reference"
     offline_feedback_gain: float = 5.0
+    force_lookup: str = "planner"
 
     @property
     def caps(self) -> dict[str, float]:

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from posedyn_cli import __version__, planners
+from posedyn_cli.config import section
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import WRENCH_COLUMNS, Trajectory, read_trajectory
@@ -24,11 +25,13 @@ from posedyn_cli.learning.settings import (
     MAX_DEMO_SAMPLES,
     MIN_DEMO_SAMPLES,
     DmpSettings,
+    DSFitTable,
     PoseDSSettings,
 )
 from posedyn_cli.stages.demo_checks import check_demo_motion
+from posedyn_cli.stages.pipeline_tables import load_checked_pipeline
 
-__all__ = ["FitResult", "ds_settings", "dmp_settings", "run_fit"]
+__all__ = ["FitResult", "ds_settings", "dmp_settings", "fit_table", "run_fit"]
 
 #: Fewest demo samples ``fit`` accepts.
 MIN_SAMPLES = MIN_DEMO_SAMPLES
@@ -125,6 +128,19 @@ def dmp_settings(variant: str | None = None, n_weights: int | None = None) -> Dm
     return settings
 
 
+def fit_table(pipeline: str | Path | None) -> DSFitTable:
+    """The ``[fit]`` table of a pipeline file (its defaults without a file or the table).
+
+    Raises
+    ------
+    ConfigError
+        A missing or bad pipeline file, or a bad key of any of its tables.
+    """
+    if pipeline is None:
+        return DSFitTable()
+    return section(load_checked_pipeline(pipeline), "fit", DSFitTable, required=False)
+
+
 @writes_outputs("out_path")
 def run_fit(
     demo_path: str | Path,
@@ -145,10 +161,16 @@ def run_fit(
     no_force: bool = False,
     accept: str | None = None,
     strokes: str | None = None,
+    orientation_maps: str | None = None,
+    gamma1_divisor: str | None = None,
+    start_pin: bool | None = None,
+    pipeline: str | Path | None = None,
 ) -> FitResult:
     """Fit a model to a demo and write the model file atomically.
 
-    Every setting left ``None`` takes its default from
+    Every setting left ``None`` takes its value from the pipeline's ``[fit]`` table when
+    ``pipeline`` is given (the DS's form: ``orientation_maps``, ``gamma1_divisor``,
+    ``p_ratio``, ``start_pin``), else its default from
     :mod:`posedyn_cli.learning.settings` (``PoseDSSettings``, ``FitSettings``,
     ``DmpSettings``).
 
@@ -187,6 +209,15 @@ def run_fit(
         ``"auto"`` or ``"T1,T2,…"`` (s): one DS per stroke in a ``model-strokes`` file
         (:mod:`posedyn_cli.stages.fit_strokes`); without it a DS fit warns (``warning``)
         when one DS cannot follow the demo.
+    orientation_maps : {"spline", "iterative"}, optional
+        The form of g1 and g2 (``PoseDSSettings.orientation_maps``).
+    gamma1_divisor : {"N-1", "N"}, optional
+        The count of eq. 12 (``PoseDSSettings.gamma1_divisor``).
+    start_pin : bool, optional
+        Pin h1 at the demo's start point (``PoseDSSettings.start_pin``).
+    pipeline : path-like, optional
+        A pipeline file whose ``[fit]`` table gives the DS settings left ``None``
+        (:class:`~posedyn_cli.learning.settings.DSFitTable`); the whole file is checked.
 
     Raises
     ------
@@ -201,6 +232,12 @@ def run_fit(
     if method not in methods:
         raise ConfigError(f"option --method: {method!r}, expected one of {', '.join(methods)}")
     fitter = planners.get(method)
+    table = fit_table(pipeline)
+    if "orientation_maps" in fitter.fit_options:  # the [fit] table is the pose DS's form
+        orientation_maps = orientation_maps or table.orientation_maps
+        gamma1_divisor = gamma1_divisor or table.gamma1_divisor
+        p_ratio = table.p_ratio if p_ratio is None else p_ratio
+        start_pin = table.start_pin if start_pin is None else start_pin
     if strokes is not None and "strokes" not in fitter.fit_options:
         raise ConfigError(f"option --strokes does not apply to --method {method}")
     demo_path = Path(demo_path)
@@ -233,6 +270,8 @@ def run_fit(
         "demo_meta": demo.meta,
         "recording_kind": None if kind is None else kind.meta(accepted),
     }
+    if pipeline is not None:
+        meta["pipeline"] = str(pipeline)
     recording = None
     if kind is not None:
         recording = kind.line() + (f"; accepted with --accept {kind.kind}" if accepted else "")
@@ -247,6 +286,9 @@ def run_fit(
         resume_gate=resume_gate,
         dmp_variant=dmp_variant,
         dmp_weights=dmp_weights,
+        orientation_maps=orientation_maps,
+        gamma1_divisor=gamma1_divisor,
+        start_pin=start_pin,
     )
     jit_time = fitter.prepare(announce)
     if strokes is not None:

@@ -66,11 +66,17 @@ def run_fit_strokes(
     Raises
     ------
     ConfigError
-        A ``--strokes`` time outside the demo or leaving an empty stroke.
+        A ``--strokes`` time outside the demo or leaving an empty stroke; the iterative
+        orientation maps (a stroke model stores each stroke's g1 spline only).
     DataError
         The demo splits into more strokes than a model holds, or a stroke ends where it
         starts.
     """
+    if settings.orientation_maps != "spline":
+        raise ConfigError(
+            f"option --strokes: a model of many strokes holds each stroke's g1 spline only, "
+            f"not orientation_maps = {settings.orientation_maps!r} (fit one DS, or the spline)"
+        )
     spec = parse_strokes(strokes)
     try:
         model = fit_strokes(demo.t, demo.positions, demo.quaternions, None, settings, spec)

@@ -23,6 +23,7 @@ from posedyn_cli.control.admittance import Admittance1DParams, AdmittanceParams
 from posedyn_cli.control.force_admittance import AdmittanceCParams
 from posedyn_cli.control.supervisor import SupervisorParams
 from posedyn_cli.geometry.mold import MoldConfig
+from posedyn_cli.learning.settings import DSFitTable
 from posedyn_cli.metrics import MetricSettings
 from posedyn_cli.ranges import Range, range_of
 from posedyn_cli.sim.config import CellConfig, Demo2Config, OperatorConfig, StrokeConfig
@@ -73,6 +74,7 @@ TABLES: tuple[PipelineTable, ...] = (
     PipelineTable(f"scenarios.{SCENARIO}", ScenarioConfig),
     PipelineTable("metrics", MetricSettings),
     PipelineTable("realism", RealismConfig),
+    PipelineTable("fit", DSFitTable),
 )
 
 

@@ -99,6 +99,7 @@ def run_options(cfg: ReproduceConfig) -> RunOptions:
         max_rate=cfg.planner_max_rate or None,
         offline_playback=cfg.offline_playback,
         offline_feedback_gain=cfg.offline_feedback_gain,
+        force_lookup=cfg.force_lookup,
     )
 
 

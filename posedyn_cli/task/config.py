@@ -106,6 +106,12 @@ class ReproduceConfig:
         time-indexed reference with pose feedback (the paper's form) or its velocities alone.
     offline_feedback_gain : float
         Gain of the reference playback's pose feedback, 1/s.
+    force_lookup : {"planner", "nearest"}
+        Where eq. 13 looks the demo force up for the DS and the DMP: at the planner's own
+        demo index (``"planner"``: the DS's latent line parameter, the DMP's phase) or at
+        the demo sample nearest the current position (``"nearest"``, as eq. 13 prints
+        it; :mod:`posedyn_cli.learning.nearest_force`). The offline playback matches the
+        demo one to one by time either way (§2.3).
     planner_input : {"measured", "force-compensated", "force-controlled"}
         The one policy for the tool axis z_E in contact, i.e. which pose the planner is
         stepped from and who moves the tool along z_E: ``"measured"`` (default) — the
@@ -149,6 +155,7 @@ class ReproduceConfig:
         float, Range(0, 1e3, "1/s", "a pose feedback well above a 500 Hz loop's rate oscillates")
     ] = 5.0
     planner_input: str = "measured"
+    force_lookup: str = "planner"
     duration_factor: Annotated[
         float, Range(0, 100, "1", "a run may take up to 100 times the demo", min_open=True)
     ] = 3.0
@@ -184,6 +191,8 @@ class ReproduceConfig:
             raise ValueError("offline_playback must be 'reference' or 'feed-forward'")
         if not 0 <= self.offline_feedback_gain < math.inf:
             raise ValueError("offline_feedback_gain must be a finite number >= 0")
+        if self.force_lookup not in ("planner", "nearest"):
+            raise ValueError("force_lookup must be 'planner' or 'nearest'")
         if self.planner_input not in PLANNER_INPUTS:
             raise ValueError(
                 "planner_input must be one of " + ", ".join(f"'{p}'" for p in PLANNER_INPUTS)
