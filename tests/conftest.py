@@ -33,6 +33,7 @@ SLOW_MODULES = frozenset(
         "test_import_rtde",
         "test_sweep",
         "test_reproduce_batch",
+        "test_paper_switch_runs",
     }
 )
 

@@ -67,7 +67,6 @@ from posedyn_cli.io.model_file import ModelFile
 from posedyn_cli.learning.diffeo import Diffeomorphism, fit_diffeomorphism
 from posedyn_cli.learning.force_profile import ForceProfile
 from posedyn_cli.learning.model_checks import check_demo_times, check_dt, check_unit_quaternions
-from posedyn_cli.learning.rotation_maps import RotationMaps, fit_rotation_maps
 from posedyn_cli.learning.pose_ds_step import (
     C_BETA,
     C_DEMO_DT,
@@ -97,6 +96,7 @@ from posedyn_cli.learning.pose_ds_step import (
     g1_rotvec,
     planner_step,
 )
+from posedyn_cli.learning.rotation_maps import RotationMaps, fit_rotation_maps
 from posedyn_cli.learning.settings import (
     DEFAULT_MAX_ANGULAR_SPEED,
     DEFAULT_MAX_LINEAR_SPEED,

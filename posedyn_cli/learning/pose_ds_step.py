@@ -320,10 +320,10 @@ def planner_step(
 
     One call per control period with 16 arguments instead of 28 (numba's dispatch cost
     grows with each); ``g1_maps``/``g2_maps`` are the iterative orientation maps (empty
-    (0, 7) arrays for the spline form). Returns a new array (layout ``OUT_*``, ``OUT_DONE`` 1.0 when the
-    measured pose is within ``done_tolerance`` (m) and ``done_angle`` (rad) of the end
-    pose). The done test is ``PoseDSPlanner``'s: a norm and an angle from BLAS dot
-    products, as its numpy form computed them.
+    (0, 7) arrays for the spline form). Returns a new array (layout ``OUT_*``,
+    ``OUT_DONE`` 1.0 when the measured pose is within ``done_tolerance`` (m) and
+    ``done_angle`` (rad) of the end pose). The done test is ``PoseDSPlanner``'s: a norm
+    and an angle from BLAS dot products, as its numpy form computed them.
     """
     x_end = consts[C_X_END].copy()
     q_end = consts[C_Q_END].copy()

@@ -36,10 +36,10 @@ from typing import Any
 
 import numpy as np
 
+from posedyn_cli.geometry.quaternion_jit import qmul
 from posedyn_cli.learning.diffeo import RHO_V_BOUND, _search_rho, match_indices
 from posedyn_cli.learning.diffeo_jit import njit_cached
 from posedyn_cli.learning.pose_ds_step import q_from_rotvec, qconj, rotation_point, rotvec_of
-from posedyn_cli.geometry.quaternion_jit import qmul
 from posedyn_cli.learning.settings import FitSettings
 
 __all__ = ["ORIENTATION_TOLERANCE", "RotationMaps", "fit_rotation_maps"]
