@@ -86,6 +86,8 @@ nav:
           - Switches on layup.toml: results/switches-layup.md
           - Switches on paper.toml: results/switches-paper.md
           - Switches on realistic.toml: results/switches-realistic.md
+          - DS-form switches on paper.toml: results/switches-ds-form-paper.md
+          - DS-form switches on layup.toml: results/switches-ds-form-layup.md
           - Tasks of many strokes: results/stroke-tasks.md
           - What each pipeline adds: results/pipeline-keys.md
           - Ideal vs realistic vs paper: results/realistic-table.md

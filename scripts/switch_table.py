@@ -217,7 +217,9 @@ def main(argv: list[str] | None = None) -> int:
     names = None if args.only is None else [n.strip() for n in args.only.split(",")]
     unknown = sorted(set(names or ()) - {s.name for s in SWITCHES})
     if unknown:
-        ap.error(f"--only: no switch {unknown[0]!r} (switches: {', '.join(s.name for s in SWITCHES)})")
+        ap.error(
+            f"--only: no switch {unknown[0]!r} (switches: {', '.join(s.name for s in SWITCHES)})"
+        )
     chosen = [s for s in SWITCHES if names is None or s.name in names]
     models: dict[str, Path] = {}
     rows: list[tuple[str, dict[str, dict[str, float]]]] = []
@@ -257,7 +259,11 @@ def main(argv: list[str] | None = None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(
             f"<!-- python scripts/switch_table.py --pipeline {args.pipeline} "
-            f"--build {args.build} --repeats {args.repeats} -->\n" + text + "\n"
+            f"--build {args.build} --repeats {args.repeats}"
+            + ("" if args.only is None else f' --only "{args.only}"')
+            + " -->\n"
+            + text
+            + "\n"
         )
     return 0
 
