@@ -3,6 +3,7 @@ offline reference playback, the paper's metric windows and compare --side-by-sid
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.metadata
 import math
 import sys
@@ -31,6 +32,7 @@ from posedyn_cli.io.trajectory import Trajectory
 from posedyn_cli.learning.dmp_fit import fit_dmp, forcing_tail_ratio
 from posedyn_cli.learning.dmp_planner import DmpPlanner
 from posedyn_cli.learning.playback import OfflinePlanner
+from posedyn_cli.learning.settings import DSFitTable
 from posedyn_cli.metrics import compute_run_metrics
 from posedyn_cli.task.config import (
     InteractionParams,
@@ -209,6 +211,10 @@ def test_paper_pipeline_turns_every_switch_off_and_layup_every_switch_on() -> No
     for sw in switch_table.SWITCHES:
         paper = pipeline_toml.with_value(paper, sw.key, pipeline_toml.get(layup, sw.key))
     assert paper == layup
+    # every key of the [fit] table (the DS's form, read by fit --pipeline) is a fit switch
+    fit_keys = {f"fit.{f.name}" for f in dataclasses.fields(DSFitTable)}
+    assert {sw.key for sw in switch_table.SWITCHES if sw.fit} == fit_keys
+    assert all(sw.key.startswith("fit.") == sw.fit for sw in switch_table.SWITCHES)
     settings = load_reproduce_settings(load_pipeline(REPO / "pipelines" / "paper.toml"), "nominal")
     assert settings.reproduce.command_base == "measured"
     assert settings.admittance_c.discretisation == "explicit"
