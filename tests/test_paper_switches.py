@@ -330,6 +330,7 @@ def test_fit_takes_the_ds_form_from_the_pipeline_and_an_option_wins(wave, tmp_pa
     base = ["fit", str(demo), "--method", "ds", "--maps", "20", "--accept", "free"]
     res = runner.invoke(cli, [*base, "--pipeline", str(PAPER), "-o", str(tmp_path / "p.npz")])
     assert res.exit_code == 0, res.output
+    assert "orientation maps (iterative): g1" in res.output
     m = load_model(tmp_path / "p.npz")
     s = m.settings
     assert (s.orientation_maps, s.gamma1_divisor, s.p_ratio, s.start_pin) == (

@@ -290,6 +290,12 @@ def command(
             f"{res.details['start_error'] * 1e3:.2g}/{res.details['end_error'] * 1e3:.2g}"
             " mm)"
         )
+        if "g1_maps" in res.details:
+            click.echo(
+                f"orientation maps (iterative): g1 {res.details['g1_maps']}, g2 "
+                f"{res.details['g2_maps']} (RMS {math.degrees(res.details['g1_rms']):.3f} / "
+                f"{math.degrees(res.details['g2_rms']):.4f} deg)"
+            )
         v = res.details["demo_peak_speed"]
         w = res.details["demo_peak_angular_speed"]
         if v > DEFAULT_MAX_LINEAR_SPEED or w > DEFAULT_MAX_ANGULAR_SPEED:
