@@ -100,6 +100,57 @@ def test_eq_13_by_the_nearest_demo_position_reaches_the_run(data, tmp_path) -> N
     assert not np.array_equal(own["fd"].to_numpy()[:n], near["fd"].to_numpy()[:n])
 
 
+def test_a_model_of_another_form_than_the_fit_table_is_run_with_a_warning(data, tmp_path) -> None:
+    printed = data["dir"] / "printed-p.toml"
+    printed.write_text(data["pipeline"].read_text() + "\n[fit]\np_ratio = 1.0\nstart_pin = false\n")
+    out = tmp_path / "run"
+    res = CliRunner().invoke(
+        cli,
+        [
+            "reproduce",
+            "--pipeline",
+            str(printed),
+            "--demo",
+            str(data["demo"]),
+            "--model",
+            str(data["ds"]),
+            "--planner",
+            "ds",
+            "--scenario",
+            "nominal",
+            "-o",
+            str(out),
+            "--no-progress",
+        ],
+    )
+    assert res.exit_code == 0, res.output
+    line = next(ln for ln in res.output.splitlines() if "warning:" in ln)
+    assert "p_ratio: 20.0 in the model, 1.0 in [fit]" in line
+    assert "start_pin: True in the model, False in [fit]" in line
+    assert "orientation_maps" not in line
+    # the same model under the pipeline it was fitted for: no warning
+    res = CliRunner().invoke(
+        cli,
+        [
+            "reproduce",
+            "--pipeline",
+            str(data["pipeline"]),
+            "--demo",
+            str(data["demo"]),
+            "--model",
+            str(data["ds"]),
+            "--planner",
+            "ds",
+            "--scenario",
+            "nominal",
+            "-o",
+            str(tmp_path / "same"),
+            "--no-progress",
+        ],
+    )
+    assert res.exit_code == 0 and "warning:" not in res.output, res.output
+
+
 def test_the_interaction_rules_on_f_in_reach_the_run(data, tmp_path) -> None:
     text = data["pipeline"].read_text()
     assert text.count('interaction_wrench = "operator"') == 1

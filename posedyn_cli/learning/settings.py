@@ -289,6 +289,16 @@ class DSFitTable:
         _check_choices(self)
         _check_ranges(self)
 
+    def differences(self, settings: PoseDSSettings) -> list[str]:
+        """The keys of this table whose value ``settings`` (a fitted DS's) does not hold,
+        each as ``"key: model value in the model, table value in [fit]"``."""
+        out = []
+        for f in dataclasses.fields(self):
+            mine, theirs = getattr(self, f.name), getattr(settings, f.name)
+            if mine != theirs:
+                out.append(f"{f.name}: {theirs!r} in the model, {mine!r} in [fit]")
+        return out
+
 
 @dataclass(frozen=True)
 class DmpSettings:

@@ -17,12 +17,14 @@ from typing import Any
 import pandas as pd
 
 from posedyn_cli import planners
+from posedyn_cli.config import PipelineFile, section
 from posedyn_cli.errors import ConfigError, DataError
 from posedyn_cli.geometry.arm import ArmModel
 from posedyn_cli.interfaces.planner import MAX_STEPS, Planner, steps_for
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.learning.models import load_model_file
 from posedyn_cli.learning.refixture import MovedMoldPlanner
+from posedyn_cli.learning.settings import DSFitTable, PoseDSSettings
 from posedyn_cli.planners import RunOptions
 from posedyn_cli.sim.arm_record import ArmRecorder
 from posedyn_cli.stages.demo_checks import check_demo_motion
@@ -100,6 +102,29 @@ def run_options(cfg: ReproduceConfig) -> RunOptions:
         offline_playback=cfg.offline_playback,
         offline_feedback_gain=cfg.offline_feedback_gain,
         force_lookup=cfg.force_lookup,
+    )
+
+
+def fit_form_warning(pipeline: PipelineFile, planner: Planner) -> str | None:
+    """One line when the DS model was fitted in another form than the pipeline's ``[fit]``
+    table names (its defaults when the file has none), else None.
+
+    A model of ``fit`` without ``--pipeline`` run under ``pipelines/paper.toml`` would
+    otherwise measure the project's DS under the paper's name; the run goes on, warned.
+    """
+    node: Any = planner
+    while getattr(node, "model", None) is None and getattr(node, "inner", None) is not None:
+        node = node.inner
+    settings = getattr(getattr(node, "model", None), "settings", None)
+    if not isinstance(settings, PoseDSSettings):
+        return None
+    diff = section(pipeline, "fit", DSFitTable, required=False).differences(settings)
+    if not diff:
+        return None
+    return (
+        "the DS model's form differs from the pipeline's [fit] table ("
+        + "; ".join(diff)
+        + "): refit it with posedyn fit --pipeline"
     )
 
 
@@ -231,6 +256,9 @@ def simulate(request: RunRequest, progress: Callable[[float], None] | None = Non
     for name, values in recorder.columns().items():
         run_df[name] = values
     facts = result.facts
+    form = fit_form_warning(pipeline, planner)
+    if form is not None:
+        facts["warnings"] = [*facts.get("warnings", []), form]
     if move is not None and request.mold_pose is not None:
         facts["mold_pose"] = mold_pose_facts(pipeline, request.mold_pose, move)
     return RunOutcome(
