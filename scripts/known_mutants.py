@@ -185,9 +185,9 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant(
         "ds-latent-speed",
         "posedyn_cli/learning/pose_ds.py",
-        "self._x1_norm / ((n - 1) * model.dt)",
-        "self._x1_norm / (n * model.dt)",
-        "latent speed v0: (N-1) dt -> N dt",
+        'n_div = n - 1 if model.settings.gamma1_divisor == "N-1" else n',
+        "n_div = n",
+        "latent speed v0: (N-1) dt -> N dt in the project's form",
         DS,
     ),
     Mutant(
