@@ -7,16 +7,21 @@ Usage::
         [--repeats 10] [--jobs 2] [--out docs/results/switches-layup.md]
 
 Takes the pipeline as it is (the base row), then flips one switch at a time (on → off for
-the project's pipeline, off → on for pipelines/paper.toml) and runs the DS (``BUILD/model-
-ds.npz`` on ``BUILD/demo2.parquet``) on the scenarios ``nominal`` and ``interaction`` with
-``--repeats`` seeded repeats (seeds 1 …, as ``make demo``). Prints a Markdown table and
-writes it to ``--out``. Any pipeline with the same tables can be measured, e.g. another
-cell: ``--pipeline pipelines/other.toml``.
+the project's pipeline, off → on for pipelines/paper.toml) and runs the DS on
+``BUILD/demo2.parquet`` on the scenarios ``nominal`` and ``interaction`` with ``--repeats``
+seeded repeats (seeds 1 …, as ``make demo``). The DS of each configuration is fitted from
+``BUILD/demo2.parquet`` under that configuration's ``[fit]`` table (``posedyn fit
+--pipeline``, as the Makefile's chains fit it), so a fit-time switch (``Switch.fit``) is
+measured on its own model; configurations with the same ``[fit]`` table share one fit.
+``--only`` takes switch names separated by commas. Prints a Markdown table and writes it to
+``--out``. Any pipeline with the same tables can be measured, e.g. another cell:
+``--pipeline pipelines/other.toml``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 import tempfile
@@ -30,18 +35,21 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import pipeline_toml as pt  # noqa: E402
 
 from posedyn_cli.io.golden import reason_pattern  # noqa: E402
+from posedyn_cli.stages.fit import run_fit  # noqa: E402
 from posedyn_cli.stages.reproduce import reproduce  # noqa: E402
 
 
 @dataclass(frozen=True)
 class Switch:
-    """A departure from the paper: its name, key, value when on (project) and off (paper)."""
+    """A departure from the paper: its name, key, value when on (project) and off (paper);
+    ``fit``: the key is read by ``posedyn fit`` (a ``[fit]`` key), so flipping it refits."""
 
     name: str
     key: str
     on: Any
     off: Any
     planner: str = "ds"
+    fit: bool = False
 
 
 SWITCHES = (
@@ -57,6 +65,12 @@ SWITCHES = (
     Switch("reach force floor", "supervisor.reach_force_floor", 4.5, 0.0),
     Switch("planner speed caps", "reproduce.planner_speed_caps", True, False),
     Switch("controller speed caps", "reproduce.controller_speed_caps", True, False),
+    Switch("g1/g2 form", "fit.orientation_maps", pt.ABSENT, "iterative", fit=True),
+    Switch("gamma1 count", "fit.gamma1_divisor", pt.ABSENT, "N", fit=True),
+    Switch("latent P", "fit.p_ratio", pt.ABSENT, 1.0, fit=True),
+    Switch("start pin", "fit.start_pin", pt.ABSENT, False, fit=True),
+    Switch("eq. 13 lookup", "reproduce.force_lookup", pt.ABSENT, "nearest"),
+    Switch("interaction wrench", "supervisor.interaction_wrench", "operator", "inner"),
     Switch("offline playback", "reproduce.offline_playback", "reference", "printed", "offline"),
 )
 SCENARIOS = ("nominal", "interaction")
@@ -77,6 +91,16 @@ def _fmt(v: float, digits: int) -> str:
     return "—" if not math.isfinite(v) else f"{v:.{digits}f}"
 
 
+def fit_model(pipeline: Path, demo: Path, models: dict[str, Path], tmp: Path) -> Path:
+    """The DS fitted from ``demo`` under the pipeline's ``[fit]`` table (one fit per table)."""
+    table = json.dumps(pt.load(pipeline).get("fit", {}), sort_keys=True)
+    if table not in models:
+        out = tmp / f"model-ds-{len(models)}.npz"
+        run_fit(demo, out, method="ds", pipeline=pipeline)
+        models[table] = out
+    return models[table]
+
+
 def measure(
     pipeline: Path,
     build: Path,
@@ -84,15 +108,20 @@ def measure(
     repeats: int,
     jobs: int,
     out: Path,
+    model: Path | None = None,
     planner: str = "ds",
 ) -> dict[str, float]:
-    """Run a planner (the DS, or the DMP or the offline playback for a switch of theirs) on
-    one scenario and average the figures of the table over the repeats."""
-    model = {"ds": "model-ds.npz", "dmp": "model-dmp.npz"}.get(planner)
+    """Run a planner on one scenario and average the figures of the table over the repeats:
+    the DS (``model``: its model file; default ``BUILD/model-ds.npz``), or the offline
+    playback for a switch of its own (no model file)."""
+    if planner == "ds":
+        model_file: Path | None = model if model is not None else build / "model-ds.npz"
+    else:
+        model_file = None
     res = reproduce(
         pipeline,
         build / "demo2.parquet",
-        None if model is None else build / model,
+        model_file,
         planner,
         scenario,
         out,
@@ -188,7 +217,7 @@ def main(argv: list[str] | None = None) -> int:
         "--build",
         type=Path,
         default=Path("build"),
-        help="directory holding demo2.parquet and model-ds.npz",
+        help="directory holding demo2.parquet (the DS is fitted from it per configuration)",
     )
     ap.add_argument("--repeats", type=int, default=10)
     ap.add_argument("--jobs", type=int, default=2)
@@ -198,7 +227,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="also write the table here")
     args = ap.parse_args(argv)
     base = pt.load(args.pipeline)
-    chosen = [s for s in SWITCHES if args.only is None or s.name in args.only.split(",")]
+    names = None if args.only is None else [n.strip() for n in args.only.split(",")]
+    unknown = sorted(set(names or ()) - {s.name for s in SWITCHES})
+    if unknown:
+        ap.error(
+            f"--only: no switch {unknown[0]!r} (switches: {', '.join(s.name for s in SWITCHES)})"
+        )
+    chosen = [s for s in SWITCHES if names is None or s.name in names]
+    models: dict[str, Path] = {}
     rows: list[tuple[str, dict[str, dict[str, float]]]] = []
     with tempfile.TemporaryDirectory(prefix="posedyn-switches-") as tmp:
         configs = [
@@ -218,6 +254,7 @@ def main(argv: list[str] | None = None) -> int:
             configs.append((label, flipped, sw.planner))
         for k, (label, data, planner) in enumerate(configs):
             path = pt.write(data, Path(tmp) / f"config-{k}.toml")
+            model = fit_model(path, args.build / "demo2.parquet", models, Path(tmp))
             cells = {
                 sc: measure(
                     path,
@@ -226,6 +263,7 @@ def main(argv: list[str] | None = None) -> int:
                     args.repeats,
                     args.jobs,
                     Path(tmp) / f"runs-{k}-{sc}",
+                    model,
                     planner,
                 )
                 for sc in SCENARIOS
@@ -238,7 +276,11 @@ def main(argv: list[str] | None = None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(
             f"<!-- python scripts/switch_table.py --pipeline {args.pipeline} "
-            f"--build {args.build} --repeats {args.repeats} -->\n" + text + "\n"
+            f"--build {args.build} --repeats {args.repeats}"
+            + ("" if args.only is None else f' --only "{args.only}"')
+            + " -->\n"
+            + text
+            + "\n"
         )
     return 0
 
