@@ -176,3 +176,62 @@ def test_joint_integral_action_removes_the_steady_deflection(integral_time: floa
         assert deflection > 2e-4  # a PD servo yields to the steady 20 N: creep under eq. 15
     else:
         assert deflection < 0.1 * 2e-4  # the integral holds the set-point (T_i = 0.1 s)
+
+
+def _offline_episode(mode: str, lag: float):
+    from motion_fakes import FakeRobot
+
+    from posedyn_cli.control.admittance import AdmittanceParams
+    from posedyn_cli.control.episode import EpisodeControllers, run_episode
+    from posedyn_cli.control.motion import InteractionMotion
+    from posedyn_cli.control.supervisor import Supervisor, SupervisorParams
+    from posedyn_cli.interfaces.subtask import Subtask
+
+    demo = synthetic_demo()
+    planner = OfflinePlanner.from_demo(demo, mode=mode)
+    # the arm starts 2 mm beside the demo's first pose and (lag > 0) trails its command
+    robot = FakeRobot(demo.positions[0] + [0.002, 0.0, 0.0], demo.quaternions[0], lag=lag)
+    sup = Supervisor(
+        SupervisorParams(), demo.positions[-1], 30.0, len(demo.t) - 1.0, Subtask.EXECUTE
+    )
+    a = AdmittanceParams(mass=(0.8, 0.8, 0.8, 0.1, 0.1, 0.1), damping=(0.4,) * 6)
+    controllers = EpisodeControllers(
+        ContactMotion.from_params(AdmittanceCParams(), SpeedLimits()),
+        InteractionMotion.from_params(a, SpeedLimits()),
+        sup,
+    )
+    log = run_episode(robot, planner, controllers, command_base="measured")
+    return demo, planner, log.arrays()
+
+
+def test_printed_offline_commands_the_reference_whatever_the_arm_does() -> None:
+    demo, planner, tight = _offline_episode("printed", lag=0.0)
+    _, _, lagging = _offline_episode("printed", lag=0.5)
+    # until the tool meets the fake's surface at z = 0 (the contact force then differs)
+    free = (tight["position"][:, 2] > 0)[: len(lagging["position"])] & (
+        lagging["position"][: len(tight["position"]), 2] > 0
+    )
+    n = int(np.argmin(free)) if not free.all() else len(free)
+    assert n > 20
+    # the command never reads the measured pose: the same for an arm that lags its command
+    assert np.array_equal(tight["command_position"][:n], lagging["command_position"][:n])
+    # it is the reference plus admittance C's corrections along the tool axis: each step's
+    # command increment less the reference's is along the previous command's tool axis
+    from posedyn_cli.geometry.quaternion import tool_axis
+
+    cmd, cq = tight["command_position"], tight["command_quaternion"]
+    ref = np.array([planner.reference(0.02 * (k + 1))[0] for k in range(n)])
+    assert np.allclose(
+        cmd[0] - ref[0],
+        float((cmd[0] - ref[0]) @ tool_axis(demo.quaternions[0]))
+        * np.array(tool_axis(demo.quaternions[0])),
+        atol=1e-12,
+    )
+    for k in range(1, n):
+        extra = (cmd[k] - cmd[k - 1]) - (ref[k] - ref[k - 1])
+        z = np.array(tool_axis(cq[k - 1]))
+        assert np.linalg.norm(extra - (extra @ z) * z) < 1e-12
+    # the measured-pose playback (eq. 15) commands otherwise when the arm lags
+    _, _, ff_tight = _offline_episode("feed-forward", lag=0.0)
+    _, _, ff_lag = _offline_episode("feed-forward", lag=0.5)
+    assert not np.allclose(ff_tight["command_position"][:n], ff_lag["command_position"][:n])
