@@ -109,7 +109,9 @@ def measure(
             if m.get("aborted")
         }
     )
-    resume = [abs(r) for m in ok for r in m.get("operator_resume_distances_m", [])]
+    # a let-go never followed by a recontact has no resume distance (None): counted apart
+    dists = [r for m in ok for r in m.get("operator_resume_distances_m", [])]
+    resume = [abs(r) for r in dists if r is not None]
     return {
         "stops": sum(bool(m.get("aborted")) for m in ms),
         "runs": len(ms),
@@ -119,6 +121,7 @@ def measure(
         "position_mm": 1e3 * _mean([m.get("position_rmse_m") for m in ok]),
         "coverage": 100 * _mean([m.get("coverage") for m in ok]),
         "resume_mm": 1e3 * float(np.median(resume)) if resume else math.nan,
+        "never_recontacted": sum(r is None for r in dists),
     }
 
 
@@ -131,6 +134,12 @@ def _cell(r: dict[str, Any]) -> list[str]:
         _fmt(r["position_mm"]),
         _fmt(r["coverage"], 1),
     ]
+
+
+def _resume(r: dict[str, Any]) -> str:
+    text = _fmt(r["resume_mm"], 1)
+    n = r["never_recontacted"]
+    return text + (f" ({n} never recontacted)" if n else "")
 
 
 CELL_HEAD = ["stops", "completed", "force RMSE, whole (N)", "position RMSE (mm)", "coverage (%)"]
@@ -241,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
                 for label, edit in EQ17_FORMS:
                     for scenario in ("nominal", "interaction"):
                         r = run(_chain(plant_edit, edit), "ds", scenario)
-                        rows.append([label, plant, scenario, *_cell(r), _fmt(r["resume_mm"], 1)])
+                        rows.append([label, plant, scenario, *_cell(r), _resume(r)])
             text += ["", "### The steps of admittance C: DS", ""]
             text += _markdown(["step", "plant", "scenario", *CELL_HEAD, "resume (mm)"], rows)
         if "baselines" in chosen:
@@ -249,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
             for label, planner, edit in baseline_rows():
                 for scenario in ("nominal", "interaction"):
                     r = run(edit, planner, scenario)
-                    rows.append([label, scenario, *_cell(r), _fmt(r["resume_mm"], 1)])
+                    rows.append([label, scenario, *_cell(r), _resume(r)])
             text += ["", "### The baselines' forms (UR servoJ plant)", ""]
             text += _markdown(["form", "scenario", *CELL_HEAD, "resume (mm)"], rows)
     out = "\n".join(text) + "\n"

@@ -138,7 +138,11 @@ def measure(
             if m.get("aborted")
         }
     )
-    resume = [[abs(r) for r in m.get("operator_resume_distances_m", [])] for m in ms]
+    # a let-go never followed by a recontact has no resume distance (None): not averaged
+    resume = [
+        [math.nan if r is None else abs(r) for r in m.get("operator_resume_distances_m", [])]
+        for m in ms
+    ]
     return {
         "aborted": float(sum(bool(m.get("aborted")) for m in res.metrics)),
         "runs": float(len(res.metrics)),
