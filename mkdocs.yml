@@ -89,7 +89,7 @@ nav:
           - Switches on layup.toml: results/switches-layup.md
           - Switches on paper.toml: results/switches-paper.md
           - Switches on realistic.toml: results/switches-realistic.md
-          - DS-form switches on paper.toml: results/switches-ds-form-paper.md
+          - Paper mode's plant: results/paper-plant.md
           - DS-form switches on layup.toml: results/switches-ds-form-layup.md
           - Tasks of many strokes: results/stroke-tasks.md
           - What each pipeline adds: results/pipeline-keys.md
