@@ -235,3 +235,26 @@ def test_printed_offline_commands_the_reference_whatever_the_arm_does() -> None:
     _, _, ff_tight = _offline_episode("feed-forward", lag=0.0)
     _, _, ff_lag = _offline_episode("feed-forward", lag=0.5)
     assert not np.allclose(ff_tight["command_position"][:n], ff_lag["command_position"][:n])
+
+
+def test_a_run_that_never_recontacted_has_no_resume_distance_to_golden() -> None:
+    """A let-go never followed by a recontact leaves no resume distance: that run's result,
+    not a gap the golden writer must refuse; a recontact without the distance still is."""
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    from posedyn_cli.errors import DataError
+    from posedyn_cli.report.golden import check_golden_metrics
+    from posedyn_cli.report.tables import METRICS
+
+    golden = {m.source: 1.0 for m in METRICS if m.golden}
+
+    def row(**metrics: object) -> SimpleNamespace:
+        run = SimpleNamespace(metrics={**golden, **metrics}, path=Path("/runs/ds-interaction"))
+        return SimpleNamespace(runs=[run], planner="ds", scenario="interaction")
+
+    never = row(n_interactions=2, resume_distances_m=[None, None], resume_distance_max_m=None)
+    check_golden_metrics([never])
+    lost = row(n_interactions=2, resume_distances_m=[0.01, None], resume_distance_max_m=None)
+    with pytest.raises(DataError, match="resume_distance_max_m"):
+        check_golden_metrics([lost])

@@ -228,10 +228,13 @@ def golden_rows(rows: Sequence[Row]) -> list[GoldenRow]:
 
 def _metric_expected(run: RunDir, m: MetricColumn) -> bool:
     """Whether a finished run must have a finite value of ``m`` (a resume distance only
-    when the run had interactions)."""
+    when the run had interactions and recontacted after one of them: a tool that never
+    came back to the mold has none, and that is the run's result, not a gap)."""
     if m.source == "resume_distance_max_m":
         n = run.metrics.get("n_interactions")
-        return isinstance(n, int) and n > 0
+        distances = run.metrics.get("resume_distances_m")
+        recontacted = not isinstance(distances, list) or any(d is not None for d in distances)
+        return isinstance(n, int) and n > 0 and recontacted
     return True
 
 
