@@ -84,7 +84,7 @@ class ServoConfig:
         a UR's joint position control holds its repeatability of ±0.03 mm under payload
         (UR5e datasheet), i.e. it integrates that error away. With ``T_i > 0`` each servo's
         set-point gets ``(1/T_i) ∫ (q_ref − q) dt``: a PID whose integral gain is
-        ``k_p / T_i``.
+        ``k_p / T_i`` (modes ``servoj`` and ``servol``; ``ideal`` keeps the PD servos).
     """
 
     mode: str = "servoj"
