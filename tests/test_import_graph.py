@@ -124,13 +124,49 @@ def test_no_import_circles():
 #: Layers that must not import from others (docs/architecture.md): the learning code knows
 #: no simulator, controllers talk to a robot through interfaces, nothing imports the CLI.
 FORBIDDEN = {
-    "posedyn_cli.learning": ("posedyn_cli.sim", "posedyn_cli.stages", "posedyn_cli.commands"),
-    "posedyn_cli.control": ("posedyn_cli.sim", "posedyn_cli.stages", "posedyn_cli.commands"),
-    "posedyn_cli.geometry": ("posedyn_cli.sim", "posedyn_cli.stages", "posedyn_cli.learning"),
-    "posedyn_cli.interfaces": ("posedyn_cli.sim", "posedyn_cli.stages", "posedyn_cli.control"),
+    "posedyn_cli.learning": (
+        "posedyn_cli.sim",
+        "posedyn_cli.robot",
+        "posedyn_cli.stages",
+        "posedyn_cli.commands",
+    ),
+    "posedyn_cli.control": (
+        "posedyn_cli.sim",
+        "posedyn_cli.robot",
+        "posedyn_cli.stages",
+        "posedyn_cli.commands",
+    ),
+    "posedyn_cli.geometry": (
+        "posedyn_cli.sim",
+        "posedyn_cli.robot",
+        "posedyn_cli.stages",
+        "posedyn_cli.learning",
+    ),
+    "posedyn_cli.interfaces": (
+        "posedyn_cli.sim",
+        "posedyn_cli.robot",
+        "posedyn_cli.stages",
+        "posedyn_cli.control",
+    ),
+    # the UR backend sits beside sim: interfaces, geometry, io and config only
+    "posedyn_cli.robot": (
+        "posedyn_cli.sim",
+        "posedyn_cli.control",
+        "posedyn_cli.learning",
+        "posedyn_cli.task",
+        "posedyn_cli.planners",
+        "posedyn_cli.stages",
+        "posedyn_cli.commands",
+        "posedyn_cli.cli",
+    ),
     "posedyn_cli.stages": ("posedyn_cli.commands", "posedyn_cli.cli"),
     "posedyn_cli.task": ("posedyn_cli.stages", "posedyn_cli.commands", "posedyn_cli.cli"),
-    "posedyn_cli.planners": ("posedyn_cli.stages", "posedyn_cli.commands", "posedyn_cli.sim"),
+    "posedyn_cli.planners": (
+        "posedyn_cli.stages",
+        "posedyn_cli.commands",
+        "posedyn_cli.sim",
+        "posedyn_cli.robot",
+    ),
     "posedyn_cli.report": ("posedyn_cli.stages", "posedyn_cli.commands"),
 }
 

@@ -8,7 +8,8 @@ from pathlib import Path
 import click
 
 from posedyn_cli.commands.options import MOLD_POSE, SEED, PlannerChoice, check_repeat_seeds, ranged
-from posedyn_cli.errors import SimulationError
+from posedyn_cli.commands.robot_options import robot_options
+from posedyn_cli.errors import ConfigError, SimulationError
 from posedyn_cli.workspace import CONTROL_PERIOD
 
 _FILE = click.Path(dir_okay=False, path_type=Path)
@@ -103,6 +104,7 @@ MAX_JOBS = 256
     "`posedyn register`, or x,y,z[,rx,ry,rz] in m and rad (rotation vector). "
     "The taught task moves with the mold; no new demonstration is needed.",
 )
+@robot_options
 def command(
     pipeline: Path,
     model: Path | None,
@@ -117,6 +119,8 @@ def command(
     progress: bool | None,
     allow_aborted: bool,
     mold_pose: str | None,
+    robot: str | None,
+    **robot_values: object,
 ) -> None:
     """Reproduce the demonstrated task with a planner in the simulated cell.
 
@@ -128,6 +132,29 @@ def command(
     aborted run does not replace a previous run without aborts: it goes to OUTPUT.aborted
     and OUTPUT is kept. A failed or interrupted run leaves OUTPUT as it was.
     """
+    from posedyn_cli.commands.robot_options import check_robot_only
+
+    check_robot_only(robot, robot_values)
+    if robot is not None:
+        from posedyn_cli.commands.reproduce_robot import run_on_robot
+
+        if repeats != 1 or jobs is not None or mold_pose is not None or seed != 0:
+            raise ConfigError(
+                "--robot runs once: --repeats, --jobs, --seed and --mold-pose are for the cell"
+            )
+        run_on_robot(
+            robot,
+            robot_values,
+            pipeline,
+            demo,
+            model,
+            planner,
+            scenario,
+            output,
+            control_period,
+            allow_aborted,
+        )
+        return
     from posedyn_cli.stages.reproduce import command_line, format_summary, reproduce
 
     check_repeat_seeds(seed, repeats)

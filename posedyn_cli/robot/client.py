@@ -1,0 +1,104 @@
+"""The ur_rtde client objects, imported only when a robot is used.
+
+ur_rtde (SDU Robotics, PyPI ``ur-rtde``) is the optional extra ``robot`` of posedyn
+(``pip install posedyn[robot]``): ``posedyn --help`` and every simulated stage run without
+it. :func:`connect` opens the two RTDE interfaces (the control interface uploads ur_rtde's
+control script through the script port and talks to it through RTDE registers; the receive
+interface streams the robot's state at the RTDE frequency, 500 Hz on an e-series).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import importlib
+from dataclasses import dataclass
+from typing import Any
+
+from posedyn_cli.errors import ConfigError, DataError
+
+__all__ = ["INSTALL_HINT", "UrLink", "connect", "import_ur_rtde"]
+
+#: The one line a missing ur_rtde is reported with.
+INSTALL_HINT = "the robot path needs ur_rtde: pip install posedyn[robot]"
+#: The RTDE receive frequency of a UR e-series, Hz.
+RTDE_FREQUENCY = 500.0
+
+
+def import_ur_rtde() -> tuple[Any, Any]:
+    """The ``rtde_control`` and ``rtde_receive`` modules.
+
+    Raises
+    ------
+    ConfigError
+        ur_rtde is not installed (one line naming ``pip install posedyn[robot]``).
+    """
+    try:
+        control = importlib.import_module("rtde_control")
+        receive = importlib.import_module("rtde_receive")
+    except ImportError:
+        raise ConfigError(INSTALL_HINT) from None
+    return control, receive
+
+
+@dataclass
+class UrLink:
+    """The two open interfaces of one robot.
+
+    Attributes
+    ----------
+    host : str
+        The robot's address.
+    control : object
+        ``rtde_control.RTDEControlInterface`` (or a stand-in with its methods).
+    receive : object
+        ``rtde_receive.RTDEReceiveInterface``.
+    """
+
+    host: str
+    control: Any
+    receive: Any
+
+    def close(self) -> None:
+        """Stop ur_rtde's control script and close both interfaces (errors ignored: the
+        link may already be gone)."""
+        for call in (
+            lambda: self.control.stopScript(),
+            lambda: self.control.disconnect(),
+            lambda: self.receive.disconnect(),
+        ):
+            with contextlib.suppress(Exception):  # a dead link cannot be closed more
+                call()
+
+
+def connect(host: str, frequency: float = RTDE_FREQUENCY) -> UrLink:
+    """Open the control and receive interfaces of the robot at ``host``.
+
+    Parameters
+    ----------
+    host : str
+        IP address or name of the UR controller (or of ``posedyn ursim``).
+    frequency : float
+        The RTDE frequency, Hz.
+
+    Raises
+    ------
+    ConfigError
+        ur_rtde is missing.
+    DataError
+        The robot cannot be reached or refuses the connection (the message names the host).
+    """
+    rtde_control, rtde_receive = import_ur_rtde()
+    try:
+        receive = rtde_receive.RTDEReceiveInterface(host, frequency)
+    except Exception as exc:  # noqa: BLE001  (ur_rtde raises RuntimeError or its own)
+        raise DataError(f"--robot {host}: cannot open the RTDE receive interface ({exc})") from None
+    try:
+        control = rtde_control.RTDEControlInterface(host, frequency)
+    except Exception as exc:  # noqa: BLE001
+        with contextlib.suppress(Exception):
+            receive.disconnect()
+        raise DataError(
+            f"--robot {host}: cannot open the RTDE control interface ({exc}); is the robot "
+            "in remote control mode, powered and its brakes released?"
+        ) from None
+    return UrLink(host, control, receive)
