@@ -202,7 +202,7 @@ def test_a_slow_period_is_a_missed_deadline():
     robot, state = _streaming(arm, max_overrun=3.0)
     robot.command(state.position, state.quaternion)
     state = robot.read()
-    time.sleep(0.05)  # 5 periods of work
+    time.sleep(0.05)  # 5 periods of work, above the 20 ms floor
     with pytest.raises(RobotStopError, match="missed deadline"):
         robot.command(state.position, state.quaternion)
     assert arm.calls["servoL"] == 2  # the late command was the last

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import SEED
+from posedyn_cli.commands.options import SEED, positive
+from posedyn_cli.commands.robot_options import robot_options
 from posedyn_cli.errors import ConfigError
 
 
@@ -41,10 +42,52 @@ from posedyn_cli.errors import ConfigError
     "two-sensor tool) or what a single flange sensor reads, -S_in (inner: the "
     "hand's push and the contact together).",
 )
+@click.option(
+    "--duration",
+    type=positive(3600.0, "s"),
+    default=None,
+    help="With --robot, --stage 1: how long to record, s.",
+)
+@click.option(
+    "--control-period",
+    type=click.FloatRange(0.002, 0.1),
+    default=None,
+    help="With --robot: control and sample period, s. Default: 0.002 (500 Hz, the RTDE rate).",
+)
+@robot_options
 def command(
-    pipeline: Path, stage: int, reference: Path | None, output: Path, seed: int, force_sensor: str
+    pipeline: Path,
+    stage: int,
+    reference: Path | None,
+    output: Path,
+    seed: int,
+    force_sensor: str,
+    duration: float | None,
+    control_period: float | None,
+    robot: str | None,
+    **robot_values: object,
 ) -> None:
-    """Record demonstration 1 or 2 in the MuJoCo UR5e cell (source = sim)."""
+    """Record demonstration 1 or 2 in the MuJoCo UR5e cell (source = sim), or with
+    --robot on a UR arm (source = robot; docs/real-robot.md)."""
+    from posedyn_cli.commands.robot_options import check_robot_only
+
+    check_robot_only(robot, robot_values)
+    if robot is not None:
+        _on_robot(
+            robot,
+            robot_values,
+            pipeline,
+            stage,
+            reference,
+            output,
+            seed,
+            force_sensor,
+            duration,
+            control_period,
+        )
+        return
+    if duration is not None or control_period is not None:
+        raise ConfigError("--duration and --control-period are for --robot")
     if stage == 1:
         if reference is not None:
             raise ConfigError("--reference is for --stage 2 only")
@@ -60,3 +103,39 @@ def command(
 
         res = record_demo2(pipeline, reference, output, seed=seed, force_sensor=force_sensor)
     click.echo(f"wrote {res.output}: {res.rows} rows, {res.duration:.2f} s")
+
+
+def _on_robot(
+    robot: str,
+    values: dict[str, object],
+    pipeline: Path,
+    stage: int,
+    reference: Path | None,
+    output: Path,
+    seed: int,
+    force_sensor: str,
+    duration: float | None,
+    control_period: float | None,
+) -> None:
+    from posedyn_cli.commands.robot_options import confirmation, robot_settings
+    from posedyn_cli.stages.robot_demo import DEMO_PERIOD, record_demo_on_robot
+
+    if seed != 0 or force_sensor != "outer":
+        raise ConfigError(
+            "--seed and --force-sensor are for the cell: on the robot the sensor is "
+            "--outer-sensor (default: the UR's own)"
+        )
+    options = robot_settings(robot, values)
+    res = record_demo_on_robot(
+        pipeline,
+        stage,
+        output,
+        options,
+        reference=reference,
+        duration=duration,
+        period=control_period or DEMO_PERIOD,
+        confirm=None if options.dry_run else confirmation(bool(values.get("yes"))),
+        say=lambda line: click.echo(line, err=True),
+    )
+    if not options.dry_run:
+        click.echo(f"wrote {res.output}: {res.rows} rows, {res.duration:.2f} s")

@@ -18,7 +18,12 @@ abort of the run, and the caller sends ``servoStop`` (:meth:`UrRobot.stop`):
 * a lost connection: either interface reports it, a ur_rtde call raises, the robot's
   timestamp does not advance for ``stale_time`` s, or the external sensor's stream stops;
 * a missed deadline: a period whose work (reading, planner, controllers, command) took
-  longer than ``max_overrun`` control periods (``waitPeriod`` can only wait, not catch up);
+  longer than ``max_overrun`` control periods and longer than ``DEADLINE_FLOOR``
+  (``waitPeriod`` can only wait, not catch up). The floor: a stall of 20 ms, one period of
+  the paper's 50 Hz loop, leaves servoL's look-ahead (0.03–0.2 s) with its last target and
+  the arm within a millimetre of its path at the task's speeds; a 2 ms loop in Python on a
+  shared computer has stalls of that size (docs/real-robot.md, the timing table) that are
+  not worth stopping the arm for;
 * a planner exception (:class:`GuardedPlanner` hands it to :meth:`UrRobot.fail`);
 * a limit of :class:`~posedyn_cli.robot.limits.SafetyLimits` before a command or after a
   reading.
@@ -61,6 +66,9 @@ __all__ = [
 #: The watchdog's minimum kick frequency, Hz (ur_rtde's default: 100 ms without a kick
 #: stops the arm).
 WATCHDOG_FREQUENCY = 10.0
+#: A period's work shorter than this is never a missed deadline, s (see the module
+#: docstring).
+DEADLINE_FLOOR = 0.02
 #: The deceleration of a stop, m/s² (ur_rtde's default of servoStop and stopL).
 STOP_DECELERATION = 10.0
 
@@ -145,7 +153,7 @@ class UrRobot:
     dry_run_time : float
         How long a dry run logs commands, s.
     max_overrun : float
-        A period's work longer than this many periods ends the run.
+        A period's work longer than this many periods (and ``DEADLINE_FLOOR``) ends the run.
     stale_time : float or None
         The robot's timestamp may stand still this long, s (None: 10 periods, at least 0.1 s).
     """
@@ -375,10 +383,11 @@ class UrRobot:
         self.timing.work.append(work)
         if work > self.control_period:
             self.timing.overruns += 1
-        if work > self.max_overrun * self.control_period:
+        if work > max(self.max_overrun * self.control_period, DEADLINE_FLOOR):
             self._stop_now(
                 f"missed deadline: a period's work took {1000 * work:.1f} ms, above "
-                f"{self.max_overrun:g} x the {1000 * self.control_period:g} ms period"
+                f"{self.max_overrun:g} x the {1000 * self.control_period:g} ms period "
+                f"(and the {1000 * DEADLINE_FLOOR:g} ms floor)"
             )
         self._call(lambda: control.waitPeriod(self._mark), "waitPeriod")
         self.timing.wait.append(time.perf_counter() - toc)
