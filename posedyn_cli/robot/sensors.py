@@ -68,7 +68,8 @@ def parse_sensor_address(text: str) -> tuple[str, int]:
 
 class SocketSensor:
     """Readings streamed over TCP as text lines of six numbers (``fx fy fz tx ty tz``,
-    separated by spaces or commas, ``\\n``-terminated).
+    separated by spaces or commas, optionally in parentheses as the Robotiq FT 300 stream
+    and ``posedyn ursim`` write them: ``( fx , fy , fz , mx , my , mz )``; ``\\n``-terminated).
 
     A thread keeps the latest complete line; :meth:`read` returns it. The first reading is
     awaited for ``timeout`` s at connection.
@@ -125,7 +126,8 @@ class SocketSensor:
             buf += chunk
             *lines, buf = buf.split(b"\n")
             for line in reversed(lines):
-                text = line.decode("ascii", "replace").replace(",", " ").split()
+                raw = line.decode("ascii", "replace")
+                text = raw.replace("(", " ").replace(")", " ").replace(",", " ").split()
                 if not text:
                     continue
                 try:
