@@ -43,6 +43,7 @@ COMMANDS = {
     "reproduce": "Run a planner in the simulated cell under a scenario.",
     "reproduce_batch": "Run several reproduce rows (planner x scenario) in one worker pool.",
     "sweep": "Run reproduce over a design of pipeline keys x seeds on a Dask cluster.",
+    "ursim": "Serve a UR controller (RTDE, dashboard, script port) driven by the MuJoCo cell.",
 }
 COMMAND_MODULES = tuple(COMMANDS)
 
