@@ -184,15 +184,18 @@ class Arm:
 
     def flange(self) -> tuple[np.ndarray, np.ndarray]:
         """Measured flange position (m) and rotation matrix in {B}."""
-        st = self.cell.read()
-        r = rotation_matrix(st.quaternion)
-        return st.position - r[:, 2] * self.cell.tool.tip, r
+        return self._pj, self._rj
 
     def _measure(self) -> None:
-        pj, rj = self.flange()
+        st = self.cell.read()
+        rj = rotation_matrix(st.quaternion)
+        pj = st.position - rj[:, 2] * self.cell.tool.tip
+        self._pj, self._rj = pj, rj
         self.p = pj + rj @ self._tcp_t
         self.r = rj @ self._tcp_r
         self.q = quat_of(self.r)
+        self._pose = self.pose_of(self.p, self.q)
+        self._force: list[float] | None = None
 
     def _tip_of(self, p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The tool-tip pose the cell is commanded with for a TCP pose."""
@@ -207,7 +210,7 @@ class Arm:
 
     def tcp_pose(self) -> list[float]:
         """``actual_TCP_pose``."""
-        return self.pose_of(self.p, self.q)
+        return self._pose
 
     def target_pose(self) -> list[float]:
         """``target_TCP_pose``: the reference."""
@@ -226,6 +229,7 @@ class Arm:
     def zero_ft(self) -> None:
         """``zeroFtSensor``: the present reading becomes the offset."""
         self._ft_offset = self.raw_wrench().copy()
+        self._force = None
 
     def _at_tcp(self, w_sensor: np.ndarray) -> np.ndarray:
         """A wrench in S_in's frame about its origin, in {B} axes about the TCP."""
@@ -237,7 +241,9 @@ class Arm:
 
     def tcp_force(self) -> list[float]:
         """``actual_TCP_force`` (see the module docstring)."""
-        return [float(x) for x in self._at_tcp(self.raw_wrench() - self._ft_offset)]
+        if self._force is None:
+            self._force = [float(x) for x in self._at_tcp(self.raw_wrench() - self._ft_offset)]
+        return self._force
 
     # ------------------------------------------------------------------ commands
     def hold(self) -> None:
