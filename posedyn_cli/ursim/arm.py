@@ -52,7 +52,6 @@ from posedyn_cli.geometry.quaternion import (
     quat_slerp,
     rotation_matrix,
     rotvec_between,
-    rotvec_from_quat,
 )
 from posedyn_cli.sim.cell import Cell
 from posedyn_cli.sim.servo import LookaheadTracker
@@ -205,8 +204,14 @@ class Arm:
 
     @staticmethod
     def pose_of(p: np.ndarray, q: np.ndarray) -> list[float]:
-        """``[x, y, z, rx, ry, rz]`` of a position and quaternion."""
-        return [*map(float, p), *map(float, rotvec_from_quat(q))]
+        """``[x, y, z, rx, ry, rz]`` of a position and unit quaternion (the shortest
+        rotation vector, in plain floats: this runs every period)."""
+        w, x, y, z = (float(v) for v in q)
+        if w < 0:
+            w, x, y, z = -w, -x, -y, -z
+        s = math.sqrt(x * x + y * y + z * z)
+        k = 2.0 * math.atan2(s, w) / s if s > 1e-12 else 2.0
+        return [float(p[0]), float(p[1]), float(p[2]), k * x, k * y, k * z]
 
     def tcp_pose(self) -> list[float]:
         """``actual_TCP_pose``."""

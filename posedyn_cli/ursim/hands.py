@@ -125,7 +125,7 @@ def _demo2(
     pipeline: PipelineFile, reference: Path | None, period: float, seed: int, with_hand: bool
 ) -> tuple[HandModel | None, tuple[np.ndarray, np.ndarray]]:
     if reference is None:
-        raise ConfigError("--hand demo2 and --start demo2 need --reference (normals' output)")
+        raise ConfigError("--hand/--start demo2 needs --reference (normals' output)")
     cfg = section(pipeline, "demo2", Demo2Config)
     ref = read_trajectory(reference, kinds=("reference",), min_rows=2)
     z0 = matrix_from_quat(ref.quaternions[0])[:, 2]

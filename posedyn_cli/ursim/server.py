@@ -97,6 +97,7 @@ class Stats:
     max_late: float = 0.0
     slip: float = 0.0
     step_sum: float = 0.0
+    cpu: float = 0.0
     step_max: float = 0.0
     step_hist: np.ndarray = field(default_factory=lambda: np.zeros(_BINS + 1, dtype=np.int64))
 
@@ -241,6 +242,7 @@ class UrSim:
         self._stop = threading.Event()
         self._stop_reason = ""
         self._thread: threading.Thread | None = None
+        self._cpu0: float | None = None
         self.k = 0
         self.net = Net()
         p = ports or {}
@@ -455,6 +457,7 @@ class UrSim:
         if on_ready is not None:
             on_ready(self.ready_line())
         t0 = time.perf_counter()
+        self._cpu0 = time.process_time()
         try:
             while not self._stop.is_set():
                 if duration is not None and self.now >= duration:
@@ -479,6 +482,8 @@ class UrSim:
                 stats.cycles += 1
                 self.k += 1
         finally:
+            stats.cpu = time.process_time() - self._cpu0
+            self._cpu0 = None
             self.net.close()
         return self.summary()
 
@@ -507,12 +512,14 @@ class UrSim:
         """The counters, the timing and the final state, as plain JSON values."""
         s = self.stats
         n = max(s.cycles, 1)
+        cpu = s.cpu if self._cpu0 is None else time.process_time() - self._cpu0
         return {
             "host": self.host,
             "controller_time_s": round(self.now, 6),
             "cycles": s.cycles,
             "step_ms": {
                 "mean": round(1e3 * s.step_sum / n, 4),
+                "cpu_per_period": round(1e3 * cpu / n, 4),
                 "p50": round(1e3 * s.step_percentile(50), 3),
                 "p99": round(1e3 * s.step_percentile(99), 3),
                 "max": round(1e3 * s.step_max, 4),
