@@ -94,7 +94,7 @@ def test_missing_ur_rtde_is_one_line(monkeypatch):
 
     monkeypatch.setattr(client.importlib, "import_module", no_module)
     with pytest.raises(ConfigError, match=r"pip install posedyn\[robot\]"):
-        client.connect("127.0.0.9")
+        client.connect("127.0.0.9", 0.02)
 
 
 # -- limits --------------------------------------------------------------------------
@@ -134,7 +134,8 @@ def test_commands_stream_with_servol_and_the_watchdog():
     for k in range(5):
         robot.command(state.position + [0.0, 0.001 * (k + 1), 0.0], state.quaternion)
         new = robot.read()
-    assert arm.calls["servoL"] == 5 and arm.calls["kickWatchdog"] >= 5
+    # one servoL to enter servo mode at the present pose, then one per period
+    assert arm.calls["servoL"] == 6 and arm.calls["kickWatchdog"] >= 6
     assert new.position[1] == pytest.approx(0.005)
     assert new.t - state.t == pytest.approx(5 * arm.period)
     assert len(robot.timing.work) == 5
@@ -144,7 +145,7 @@ def test_speedl_reaches_the_commanded_pose():
     arm = FakeArm([0.5, 0.0, 0.2], DOWN)
     robot, state = _streaming(arm, servo=ServoSettings(mode="speedL"))
     robot.command(state.position + [0.002, 0.0, 0.0], state.quaternion)
-    assert arm.calls["speedL"] == 1 and arm.calls["servoL"] == 0
+    assert arm.calls["speedL"] == 2 and arm.calls["servoL"] == 0  # the mode's zero, then one
     assert robot.read().position[0] == pytest.approx(0.502)
     robot.stop("done")
     assert arm.calls["speedStop"] == 1
@@ -205,7 +206,7 @@ def test_a_slow_period_is_a_missed_deadline():
     time.sleep(0.05)  # 5 periods of work, above the 20 ms floor
     with pytest.raises(RobotStopError, match="missed deadline"):
         robot.command(state.position, state.quaternion)
-    assert arm.calls["servoL"] == 2  # the late command was the last
+    assert arm.calls["servoL"] == 3  # the mode's, one period's, and the late one
 
 
 def test_a_command_beyond_the_limits_is_not_sent():
@@ -213,7 +214,7 @@ def test_a_command_beyond_the_limits_is_not_sent():
     robot, state = _streaming(arm, limits=_limits(hi=(1.0, 1.0, 0.25)))
     with pytest.raises(RobotStopError, match="outside the workspace"):
         robot.command(state.position + [0.0, 0.0, 0.06], state.quaternion)
-    assert arm.calls["servoL"] == 0
+    assert arm.calls["servoL"] == 1  # only the one that holds the pose
 
 
 def test_a_planner_exception_ends_the_run_at_the_next_command():
@@ -237,7 +238,7 @@ def test_a_planner_exception_ends_the_run_at_the_next_command():
     assert isinstance(step, PlannerStep) and np.allclose(step.position, state.position)
     with pytest.raises(RobotStopError, match="planner exception.*ZeroDivisionError: boom"):
         robot.command(step.position, step.quaternion)
-    assert arm.calls["servoL"] == 0
+    assert arm.calls["servoL"] == 1  # only the one that holds the pose
 
 
 def test_a_dry_run_sends_nothing_and_ends_after_its_time():
@@ -285,7 +286,7 @@ def _stage(arm: FakeArm, out: Path, **kw: object):
         "nominal",
         out,
         opts,
-        link_factory=lambda host: arm.link(host),
+        link_factory=lambda host, period: arm.link(host),
         **kw,
     )
 
@@ -362,7 +363,7 @@ def test_stage_ctrl_c_stops_the_arm_and_writes_nothing(tmp_path):
 def test_stage_unreachable_robot_is_one_line(tmp_path):
     from posedyn_cli.stages.robot_run import RobotOptions, reproduce_on_robot
 
-    def refuse(host: str):
+    def refuse(host: str, period: float):
         raise DataError(f"--robot {host}: cannot open the RTDE receive interface (refused)")
 
     with pytest.raises(DataError, match="--robot 127.0.0.9"):

@@ -33,7 +33,7 @@ def _record(arm: FakeArm, out: Path, demo: int, **kw: object):
         out,
         opts,
         period=arm.period,
-        link_factory=lambda host: arm.link(host),
+        link_factory=lambda host, period: arm.link(host),
         **kw,
     )
 

@@ -70,15 +70,17 @@ class UrLink:
                 call()
 
 
-def connect(host: str, frequency: float = RTDE_FREQUENCY) -> UrLink:
+def connect(host: str, period: float) -> UrLink:
     """Open the control and receive interfaces of the robot at ``host``.
 
     Parameters
     ----------
     host : str
         IP address or name of the UR controller (or of ``posedyn ursim``).
-    frequency : float
-        The RTDE frequency, Hz.
+    period : float
+        The control period, s: the control interface runs at ``1 / period`` (ur_rtde's
+        ``waitPeriod`` waits for one period of its interface's frequency), the receive
+        interface at the RTDE rate, 500 Hz.
 
     Raises
     ------
@@ -89,11 +91,11 @@ def connect(host: str, frequency: float = RTDE_FREQUENCY) -> UrLink:
     """
     rtde_control, rtde_receive = import_ur_rtde()
     try:
-        receive = rtde_receive.RTDEReceiveInterface(host, frequency)
+        receive = rtde_receive.RTDEReceiveInterface(host, RTDE_FREQUENCY)
     except Exception as exc:  # noqa: BLE001  (ur_rtde raises RuntimeError or its own)
         raise DataError(f"--robot {host}: cannot open the RTDE receive interface ({exc})") from None
     try:
-        control = rtde_control.RTDEControlInterface(host, frequency)
+        control = rtde_control.RTDEControlInterface(host, min(1.0 / period, RTDE_FREQUENCY))
     except Exception as exc:  # noqa: BLE001
         with contextlib.suppress(Exception):
             receive.disconnect()

@@ -9,6 +9,11 @@ waits out the period with ur_rtde's ``waitPeriod`` from the mark ``initPeriod`` 
 period's start, so that the reading, the planner and the controllers of the next period
 fall inside it.
 
+**The period** ends when ur_rtde's ``waitPeriod`` has waited it out on the computer's
+clock *and* the robot's clock (its RTDE timestamp) has advanced by a period
+(:meth:`UrRobot._wait_robot_clock`): on a real controller the two clocks run together,
+against an emulator that falls behind the wall clock the loop keeps the arm's time.
+
 **Stops.** Every rule below ends the run with a :class:`RobotStopError` whose message is the
 reason; the control loop (:func:`posedyn_cli.control.episode.run_episode`) records it as the
 abort of the run, and the caller sends ``servoStop`` (:meth:`UrRobot.stop`):
@@ -238,6 +243,11 @@ class UrRobot:
             except SensorError as exc:
                 raise RobotStopError(f"lost connection: {exc}") from None
         self._stamp_wall = time.perf_counter()
+        if self._streaming and not self.dry_run:
+            # zeroFtSensor is a script command of its own: streaming resumes in a new mode
+            self._streaming = False
+            self._enter_mode()
+            self._streaming = True
         self._remark = True
 
     def new_phase(self) -> None:
@@ -249,14 +259,37 @@ class UrRobot:
         self._remark = True
 
     def start(self) -> None:
-        """Arm the watchdog and mark the first period (call right before streaming)."""
+        """Arm the watchdog, enter the streaming mode and mark the first period (call right
+        before streaming)."""
         control = self.link.control
         if not self.dry_run:
             self._call(lambda: control.setWatchdog(WATCHDOG_FREQUENCY), "setWatchdog")
+            self._enter_mode()
         self._mark = self._call(lambda: control.initPeriod(), "initPeriod")
         self._mark_wall = time.perf_counter()
         self._started_wall = self._mark_wall
         self._streaming = True
+
+    def _enter_mode(self) -> None:
+        """One command that holds the pose the arm has (servoL to it, or speedL of zero).
+
+        ur_rtde's first servo command after any other script command waits for the script
+        to switch modes (~0.1 s against ``posedyn ursim``): that wait is no period's work.
+        """
+        control = self.link.control
+        state = self.read()
+        if self.servo.mode == "servoL":
+            s, pose = self.servo, pose_to_ur(state.position, state.quaternion)
+            self._call(
+                lambda: control.servoL(
+                    pose, 0.0, 0.0, self.control_period, s.lookahead_time, s.gain
+                ),
+                "servoL",
+            )
+        else:
+            self._call(lambda: control.speedL([0.0] * 6, self.servo.acceleration, 0.0), "speedL")
+        self.motion_commands += 1
+        self._call(lambda: control.kickWatchdog(), "kickWatchdog")
 
     def fail(self, reason: str) -> None:
         """End the run at the next command with ``reason`` (a planner's exception)."""
@@ -390,6 +423,7 @@ class UrRobot:
                 f"(and the {1000 * DEADLINE_FLOOR:g} ms floor)"
             )
         self._call(lambda: control.waitPeriod(self._mark), "waitPeriod")
+        self._wait_robot_clock(last.t)
         self.timing.wait.append(time.perf_counter() - toc)
         self._mark = self._call(lambda: control.initPeriod(), "initPeriod")
         self._mark_wall = time.perf_counter()
@@ -398,6 +432,23 @@ class UrRobot:
                 f"dry run: {len(self.dry_commands)} commands over {self.dry_run_time:g} s "
                 "checked and logged, none sent"
             )
+
+    def _wait_robot_clock(self, t_read: float) -> None:
+        """Hold the period's end until the robot's clock has advanced by a period since the
+        reading ``t_read`` (less half an RTDE frame of 2 ms: its timestamps come in frames).
+
+        A real controller's clock runs with the computer's, and this returns at once; an
+        emulator that falls behind the wall clock (``posedyn ursim`` on a loaded
+        computer) paces the loop to its own time, so the controllers' period is the arm's.
+        A clock that stands still is left to the stale-state rule of :meth:`read`.
+        """
+        r = self.link.receive
+        target = t_read + self.control_period - 0.001
+        deadline = time.perf_counter() + self.stale_time
+        while float(self._call(lambda: r.getTimestamp(), "getTimestamp")) < target:
+            if time.perf_counter() > deadline:
+                return
+            time.sleep(0.0002)
 
     # -- stopping -------------------------------------------------------------------
 

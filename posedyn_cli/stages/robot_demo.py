@@ -112,7 +112,7 @@ def record_demo_on_robot(
     period: float = DEMO_PERIOD,
     confirm: Callable[[str], bool] | None = None,
     say: Callable[[str], None] | None = None,
-    link_factory: Callable[[str], UrLink] = connect,
+    link_factory: Callable[[str, float], UrLink] = connect,
 ) -> DemoResult:
     """Record demonstration 1 or 2 on the robot (see the module docstring).
 
@@ -185,7 +185,7 @@ def record_demo_on_robot(
                 "(or --dry-run to connect, read and log without moving)"
             )
     warm_up_kernels()
-    link = link_factory(options.host)
+    link = link_factory(options.host, period)
     session = None
     try:
         session = _open(link, tool, period, s.pipeline, points, options)

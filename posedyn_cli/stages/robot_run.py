@@ -194,7 +194,7 @@ def reproduce_on_robot(
     command: str | None = None,
     allow_aborted: bool = False,
     say: Callable[[str], None] | None = None,
-    link_factory: Callable[[str], UrLink] = connect,
+    link_factory: Callable[[str, float], UrLink] = connect,
 ) -> RobotRunResult:
     """Run the task on the robot and write the run directory (see the module docstring).
 
@@ -209,8 +209,8 @@ def reproduce_on_robot(
     say : callable, optional
         Called with each line of the plan as it is known.
     link_factory : callable
-        Opens the link to a host (:func:`~posedyn_cli.robot.client.connect`; a test's
-        stand-in).
+        Opens the link to a host at a control period
+        (:func:`~posedyn_cli.robot.client.connect`; a test's stand-in).
 
     Raises
     ------
@@ -267,7 +267,7 @@ def reproduce_on_robot(
     arm, tool = arm_model(cell.model), cell.tool
     del cell
 
-    link = link_factory(options.host)
+    link = link_factory(options.host, task.period)
     outer_sensor = None
     try:
         if options.outer_sensor is not None:
