@@ -308,3 +308,36 @@ def test_two_emulators_on_two_addresses_at_once() -> None:
     finally:
         a.stop()
         b.stop()
+
+
+def test_pressing_past_the_cells_force_limit_is_a_protective_stop(emulator: Emulator) -> None:
+    c = rtde_control.RTDEControlInterface(emulator.host)
+    r = rtde_receive.RTDEReceiveInterface(emulator.host)
+    try:
+        assert c.speedL([0, 0, -0.01, 0, 0, 0], 0.5)  # down into the mold, 1 mm below
+        assert wait_until(r.isProtectiveStopped, 10.0)
+        assert not c.isProgramRunning()
+        p = pose(r)
+        time.sleep(0.3)
+        # held where it stopped (the arm springs back from the pressed pad by < 1 mm)
+        assert np.linalg.norm(pose(r)[:3] - p[:3]) < 1e-3
+    finally:
+        c.disconnect()
+        r.disconnect()
+    (stop,) = emulator.stats()["protective_stops"]
+    assert "contact force" in stop or "bottomed out" in stop, stop
+
+
+def test_a_second_client_takes_over_the_running_script(emulator: Emulator) -> None:
+    c = rtde_control.RTDEControlInterface(emulator.host)
+    assert c.isProgramRunning()
+    c.disconnect()  # the script keeps running, as on a UR
+    c2 = rtde_control.RTDEControlInterface(emulator.host)
+    try:
+        assert c2.isProgramRunning()
+        assert c2.reuploadScript()
+        assert wait_until(c2.isProgramRunning, 2.0)
+    finally:
+        c2.stopScript()
+        c2.disconnect()
+    assert emulator.stats()["scripts"]["rtde_control"] >= 3

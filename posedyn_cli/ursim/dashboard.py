@@ -99,10 +99,11 @@ class DashboardConnection(Connection):
         if cmd == "get loaded program":
             return f"Loaded program: {st.program}.urp" if st.program else "No program loaded"
         if cmd == "stop":
+            # a stopped program stops again without complaint: ur_rtde sends "stop" right
+            # after its own stopScript when it finds its script running at connect
             if st.program_running:
                 sim.stop_program("dashboard stop")
-                return "Stopped"
-            return "Failed to execute: stop"
+            return "Stopped"
         if cmd == "pause":
             if st.program_running:
                 sim.stop_program("dashboard pause (the emulator stops the program)")

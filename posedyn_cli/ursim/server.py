@@ -64,7 +64,7 @@ from posedyn_cli.ursim.ft_stream import FtConnection, format_wrench
 from posedyn_cli.ursim.hands import HandClock, build_operator
 from posedyn_cli.ursim.net import Net
 from posedyn_cli.ursim.outputs import output_getters
-from posedyn_cli.ursim.protocol import CONTROLLER_PERIOD, MAX_FREQUENCY, RobotMode
+from posedyn_cli.ursim.protocol import CONTROLLER_PERIOD, MAX_FREQUENCY, RobotMode, SafetyMode
 from posedyn_cli.ursim.rtde_server import RtdeConnection
 from posedyn_cli.ursim.script_port import ScriptConnection
 
@@ -441,6 +441,11 @@ class UrSim:
                     c.send(line)
 
     def _protective_stop(self, reason: str) -> None:
+        if self.state.safety_mode == SafetyMode.PROTECTIVE_STOP:
+            # the cause may persist while the arm holds (a force still above the limit):
+            # one stop, counted once
+            self.arm.hold_measured()
+            return
         self.stats.protective_stops.append(f"t={self.now:.3f} s: {reason}")
         self.state.protective_stop(self.now, reason)
         self._end_script()
