@@ -54,7 +54,8 @@ def measure(pipeline: Path, host: str, seconds: float, period: float) -> dict:
         if not select.select([proc.stdout], [], [], 180)[0]:
             raise RuntimeError("posedyn ursim did not start within 180 s")
         proc.stdout.readline()
-        c = rtde_control.RTDEControlInterface(host)
+        # waitPeriod waits out the control interface's own period: give it the loop's
+        c = rtde_control.RTDEControlInterface(host, 1.0 / period)
         r = rtde_receive.RTDEReceiveInterface(host)
         before = _stats(host)
         p0 = list(r.getActualTCPPose())
