@@ -68,6 +68,7 @@ nav:
       - A mold from the recording: mold-from-recording.md
       - Demos of many strokes: strokes.md
       - Sweeps on a cluster: sweeps.md
+      - A UR controller served by the cell (ursim): ursim.md
       - File contracts: file-contracts.md
       - The shipped pipelines: pipelines.md
       - Physical ranges: ranges.md

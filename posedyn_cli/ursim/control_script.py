@@ -119,6 +119,8 @@ class ControlScript:
     on_watchdog : callable
         ``setWatchdog(min_frequency)``: arms the controller's watchdog on
         ``input_int_register_0``.
+    on_protective_stop : callable
+        ``triggerProtectiveStop()``: the controller's protective stop, with its reason.
 
     unsupported : set of str
         Collects the names of the commands received that the emulator does not emulate
@@ -131,12 +133,14 @@ class ControlScript:
         arm: Arm,
         offset: int,
         on_watchdog: Callable[[float], None],
+        on_protective_stop: Callable[[str], None],
         unsupported: set[str],
     ) -> None:
         self.state = state
         self.arm = arm
         self.offset = offset
         self.on_watchdog = on_watchdog
+        self.on_protective_stop = on_protective_stop
         self.unsupported = unsupported
         self.executing = False
         self._pending: int | None = None  # a synchronous command waiting for its motion
@@ -254,8 +258,7 @@ class ControlScript:
             self.on_watchdog(self._double(0))
             self._done_now()
         elif cmd == Cmd.PROTECTIVE_STOP:
-            self.state.protective_stop(arm.cell.time, "triggerProtectiveStop()")
-            arm.hold_measured()
+            self.on_protective_stop("triggerProtectiveStop()")
             return False
         elif cmd == Cmd.GET_TCP_OFFSET:
             self._write_doubles(0, [float(x) for x in arm.tcp])

@@ -105,10 +105,7 @@ class DashboardConnection(Connection):
                 sim.stop_program("dashboard stop")
             return "Stopped"
         if cmd == "pause":
-            if st.program_running:
-                sim.stop_program("dashboard pause (the emulator stops the program)")
-                return "Pausing program"
-            return "Failed to execute: pause"
+            return "Pausing program" if sim.pause_program() else "Failed to execute: pause"
         if cmd == "play":
             return "Starting program" if sim.restart_program() else "Failed to execute: play"
         if cmd == "restart safety":

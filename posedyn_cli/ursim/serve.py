@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import ipaddress
-import json
 import sys
 from pathlib import Path
 
@@ -86,4 +85,4 @@ def serve(
         )
         if stats is not None:
             sim.write_summary(stats)
-    return json.loads(json.dumps(summary))
+    return summary

@@ -64,7 +64,13 @@ from posedyn_cli.ursim.ft_stream import FtConnection, format_wrench
 from posedyn_cli.ursim.hands import HandClock, build_operator
 from posedyn_cli.ursim.net import Net
 from posedyn_cli.ursim.outputs import output_getters
-from posedyn_cli.ursim.protocol import CONTROLLER_PERIOD, MAX_FREQUENCY, RobotMode, SafetyMode
+from posedyn_cli.ursim.protocol import (
+    CONTROLLER_PERIOD,
+    MAX_FREQUENCY,
+    RobotMode,
+    RuntimeState,
+    SafetyMode,
+)
 from posedyn_cli.ursim.rtde_server import RtdeConnection
 from posedyn_cli.ursim.script_port import ScriptConnection
 
@@ -349,17 +355,38 @@ class UrSim:
         self._watchdog = None
         self.script = ControlScript(
             self.state, self.arm, register_offset(program), self._set_watchdog,
-            self.stats.unsupported,
+            self._protective_stop, self.stats.unsupported,
         )  # fmt: skip
         if self.hand is not None:
             self.hand.start(self.arm.cell.time)
         return True
 
     def restart_program(self) -> bool:
-        """The dashboard's ``play``: restart the last control script."""
-        if self.state.program_running:
+        """The dashboard's ``play``: resume a paused program, else restart the last
+        control script."""
+        st = self.state
+        if st.program_running:
+            return True
+        if st.runtime_state == RuntimeState.PAUSED and self.script is not None:
+            if not st.can_move:
+                return False
+            st.runtime_state = RuntimeState.PLAYING
+            log("program rtde_control resumed")
             return True
         return self._last_program is not None and self._start_script(self._last_program)
+
+    def pause_program(self) -> bool:
+        """The dashboard's ``pause``: the program halts where it is, the arm stops."""
+        st = self.state
+        if not st.program_running:
+            return False
+        st.runtime_state = RuntimeState.PAUSED
+        log("program rtde_control paused")
+        if self.arm.mode == Mode.TEACH:
+            self.arm.teach(False)
+        elif self.arm.mode in (Mode.SERVO, Mode.SPEED, Mode.MOVE):
+            self.arm.stop(DEFAULT_DECELERATION)
+        return True
 
     def _set_watchdog(self, min_frequency: float) -> None:
         if min_frequency > 0:
@@ -414,7 +441,7 @@ class UrSim:
             self.stop_program(
                 f"RTDE watchdog: input_int_register not updated for {t - self._kicked:.3f} s"
             )
-        if self.script is not None:
+        if self.script is not None and st.runtime_state != RuntimeState.PAUSED:
             if not st.program_running:
                 self._end_script()
             elif not self.script.cycle():
