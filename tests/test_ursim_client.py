@@ -319,8 +319,10 @@ def test_pressing_past_the_cells_force_limit_is_a_protective_stop(emulator: Emul
         assert not c.isProgramRunning()
         p = pose(r)
         time.sleep(0.3)
-        # held where it stopped (the arm springs back from the pressed pad by < 1 mm)
-        assert np.linalg.norm(pose(r)[:3] - p[:3]) < 1e-3
+        # held: it presses no further (it springs back a little from the squeezed pad, by
+        # what the joint servos had deflected under the 150 N: 1-2 mm)
+        q = pose(r)
+        assert q[2] > p[2] - 1e-4 and np.linalg.norm(q[:3] - p[:3]) < 3e-3, q - p
     finally:
         c.disconnect()
         r.disconnect()
@@ -341,3 +343,49 @@ def test_a_second_client_takes_over_the_running_script(emulator: Emulator) -> No
         c2.stopScript()
         c2.disconnect()
     assert emulator.stats()["scripts"]["rtde_control"] >= 3
+
+
+@pytest.mark.parametrize("emulator", [["--delay-at", 2, "--delay", 1.0]], indirect=True)
+def test_delayed_output_leaves_the_client_without_new_state(emulator: Emulator) -> None:
+    r = rtde_receive.RTDEReceiveInterface(emulator.host)
+    try:
+        last, since, longest = r.getTimestamp(), time.monotonic(), 0.0
+        end = time.monotonic() + 12.0
+        while time.monotonic() < end and longest < 0.8:
+            time.sleep(0.005)
+            ts = r.getTimestamp()
+            if ts != last:
+                last, since = ts, time.monotonic()
+            longest = max(longest, time.monotonic() - since)
+        assert longest >= 0.8  # the 1 s hold-back: a 2 ms client misses ~400 periods
+        assert wait_until(lambda: r.getTimestamp() > last, 3.0)  # and then data resumes
+    finally:
+        r.disconnect()
+    assert "delay_at" in emulator.stats()["faults_fired"]
+
+
+@pytest.mark.parametrize("emulator", [["--pstop-at", 1]], indirect=True)
+def test_after_a_protective_stop_unlock_and_reupload_resume_control(emulator: Emulator) -> None:
+    r = rtde_receive.RTDEReceiveInterface(emulator.host)
+    d = dashboard_client.DashboardClient(emulator.host)
+    d.connect()
+    try:
+        assert wait_until(r.isProtectiveStopped, 10.0)
+        t_stop = r.getTimestamp()
+        assert wait_until(lambda: r.getTimestamp() - t_stop > 5.2, 15.0)  # controller time
+        d.unlockProtectiveStop()
+        assert wait_until(lambda: r.getSafetyMode() == 1, 2.0)
+        c = rtde_control.RTDEControlInterface(emulator.host)
+        try:
+            assert c.isProgramRunning()
+            p0 = pose(r)
+            target = list(p0)
+            target[2] += 0.01
+            assert c.moveL(target, 0.05, 0.5)
+            assert abs(pose(r)[2] - target[2]) < 1e-3
+        finally:
+            c.stopScript()
+            c.disconnect()
+    finally:
+        r.disconnect()
+        d.disconnect()

@@ -102,3 +102,33 @@ def test_without_a_program_the_arm_holds_and_a_servo_target_moves_it() -> None:
         assert not sim.state.program_running
     finally:
         sim.net.close()
+
+
+@pytest.mark.parametrize("how, code", [("duration", 0), ("sigterm", 143)])
+def test_the_stats_file_is_written_on_exit(tmp_path: Path, how: str, code: int) -> None:
+    import json
+    import os
+    import select
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "stats.json"
+    host = f"127.0.{20 + os.getpid() % 200}.{250 if how == 'duration' else 251}"
+    args = [sys.executable, "-m", "posedyn_cli", "ursim", "--host", host,
+            "--pipeline", str(PIPELINE), "--stats", str(out)]  # fmt: skip
+    if how == "duration":
+        args += ["--duration", "1"]
+    p = subprocess.Popen(args, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout is not None
+    assert select.select([p.stdout], [], [], 120)[0], "no ready line"
+    line = p.stdout.readline()
+    assert line.startswith("ursim ready"), p.communicate()[1]
+    if how == "sigterm":
+        time.sleep(1.0)
+        p.send_signal(signal.SIGTERM)
+    assert p.wait(60) == code
+    s = json.loads(out.read_text())
+    assert s["cycles"] >= (500 if how == "duration" else 10)
+    assert s["motion_commands"] == 0 and "step_ms" in s and "overruns" in s
