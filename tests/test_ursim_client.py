@@ -314,8 +314,15 @@ def test_pressing_past_the_cells_force_limit_is_a_protective_stop(emulator: Emul
     c = rtde_control.RTDEControlInterface(emulator.host)
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
     try:
+        assert c.setTcp([0, 0, TIP, 0, 0, 0])
+        assert c.zeroFtSensor()
         assert c.speedL([0, 0, -0.01, 0, 0, 0], 0.5)  # down into the mold, 1 mm below
-        assert wait_until(r.isProtectiveStopped, 10.0)
+        fz: list[float] = []
+        assert wait_until(
+            lambda: fz.append(r.getActualTCPForce()[2]) or r.isProtectiveStopped(), 10.0
+        )
+        # the convention: pressed onto the mold, the TCP force points up along +z_B
+        assert max(fz) > 20.0, max(fz)
         assert not c.isProgramRunning()
         p = pose(r)
         time.sleep(0.3)
