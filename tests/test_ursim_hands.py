@@ -10,9 +10,9 @@ import pytest
 
 from posedyn_cli.config import load_pipeline
 from posedyn_cli.errors import ConfigError
-from posedyn_cli.geometry.quaternion import angular_distance
+from posedyn_cli.geometry.quaternion import angular_distance, rotation_matrix
 from posedyn_cli.io.trajectory import read_trajectory
-from posedyn_cli.task.scenario import start_pose
+from posedyn_cli.task.scenario import TOUCH_OFF_TRAVEL, start_pose
 from posedyn_cli.task.setup import task_settings_of
 from posedyn_cli.ursim.arm import Mode
 from posedyn_cli.ursim.control_script import Cmd
@@ -40,9 +40,10 @@ def test_a_scenario_hand_starts_at_the_scenarios_pose_and_waits_for_the_script()
     sim = make(hand="interaction", demo=DEMO2, seed=3)
     try:
         demo = read_trajectory(DEMO2)
-        p, q = start_pose(
-            demo, task_settings_of(load_pipeline(PIPELINE), "interaction").reproduce.scenario
-        )
+        settings = task_settings_of(load_pipeline(PIPELINE), "interaction")
+        p, q = start_pose(demo, settings.reproduce.scenario)
+        assert settings.touch_off_speed > 0  # realistic: backed off for the touch-off
+        p = p - 0.5 * TOUCH_OFF_TRAVEL * rotation_matrix(q)[:, 2]
         tp, tq = tip(sim)
         assert np.linalg.norm(tp - p) < 1e-4 and float(angular_distance(tq, q)) < 1e-3
         assert sim.hand is not None and sim.hand.t0 is None

@@ -21,7 +21,10 @@ then it applies nothing.
 The start pose (``--start``): ``demo1`` (the stroke's first point, ``[stroke].start_height``
 above the real surface, tool down; the default when no other applies), ``demo2`` (the
 reference's first pose moved ``[demo2].start_gap`` back along its tool axis), or a
-scenario name (its start pose from ``--demo``, as ``reproduce`` computes it).
+scenario name (its start pose from ``--demo``, as ``reproduce`` computes it; for a scenario
+that starts in contact with ``[realism.operator].touch_off_speed > 0``, backed off half of
+the touch-off travel, 10 mm, along the tool axis, where ``reproduce`` starts its guarded
+touch-off: the client touches off itself).
 """
 
 from __future__ import annotations
@@ -34,14 +37,14 @@ import numpy as np
 
 from posedyn_cli.config import PipelineFile, section
 from posedyn_cli.errors import ConfigError
-from posedyn_cli.geometry.quaternion import matrix_from_quat, quat_from_matrix
+from posedyn_cli.geometry.quaternion import matrix_from_quat, quat_from_matrix, rotation_matrix
 from posedyn_cli.io.trajectory import Trajectory, read_trajectory
 from posedyn_cli.sim.cell import Cell, HandModel
 from posedyn_cli.sim.config import CellConfig, Demo2Config, OperatorConfig, StrokeConfig
 from posedyn_cli.sim.mold_field import MoldField
 from posedyn_cli.sim.operator import Grip, PushScript, StrokeScript, force_profile, smooth_path
 from posedyn_cli.task import plan_task
-from posedyn_cli.task.scenario import start_pose
+from posedyn_cli.task.scenario import TOUCH_OFF_TRAVEL, start_pose
 from posedyn_cli.task.setup import task_settings_of
 
 DEMO_HANDS = ("none", "demo1", "demo2")
@@ -156,7 +159,12 @@ def _scenario(
         raise ConfigError(f"--hand/--start {name} (a scenario) needs --demo (demo 2's file)")
     settings = task_settings_of(pipeline, name)
     demo: Trajectory = read_trajectory(demo_path, min_rows=2)
-    start = start_pose(demo, settings.reproduce.scenario)
+    p, q = start_pose(demo, settings.reproduce.scenario)
+    if settings.reproduce.scenario.in_contact and settings.touch_off_speed > 0:
+        # as reproduce does before its guarded touch-off: on a mis-calibrated mold the
+        # demo's first pose may lie inside the real surface (the client touches off)
+        p = p - 0.5 * TOUCH_OFF_TRAVEL * rotation_matrix(q)[:, 2]
+    start = (p, q)
     if not with_hand:
         return None, start
     plan = plan_task(settings, demo, seed=seed)
