@@ -147,6 +147,7 @@ class Arm:
 
     def __init__(self, cell: Cell, freedrive: Freedrive) -> None:
         self.cell = cell
+        self._tip_site = int(cell.model.site("tip").id)
         self.period = float(cell.control_period)
         self.freedrive = freedrive
         self._fd_mass = np.asarray(freedrive.mass, dtype=np.float64)
@@ -186,9 +187,12 @@ class Arm:
         return self._pj, self._rj
 
     def _measure(self) -> None:
-        st = self.cell.read()
-        rj = rotation_matrix(st.quaternion)
-        pj = st.position - rj[:, 2] * self.cell.tool.tip
+        # the tool-tip site of the cell's present state (what its readings report; read
+        # here rather than through read() so that a period the cell refused with a
+        # SimulationError still shows where the arm is)
+        d = self.cell.data
+        rj = d.site_xmat[self._tip_site].reshape(3, 3).copy()
+        pj = d.site_xpos[self._tip_site] - rj[:, 2] * self.cell.tool.tip
         self._pj, self._rj = pj, rj
         self.p = pj + rj @ self._tcp_t
         self.r = rj @ self._tcp_r

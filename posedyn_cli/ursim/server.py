@@ -2,13 +2,18 @@
 
 It serves, on one loopback address, the ports a UR controller has (RTDE 30004, the
 dashboard 29999, the script ports 30001-30003) and the external sensor S_out's stream
-(63351 by default), so the unmodified ur_rtde client drives the simulated arm::
+(63351 by default), so the unmodified ur_rtde client drives the simulated arm. In a
+program of its own::
 
     from posedyn_cli.ursim import UrSim
-    with UrSim("pipelines/realistic.toml", "127.0.0.5") as sim:   # runs in a thread
-        import rtde_receive
-        r = rtde_receive.RTDEReceiveInterface(sim.host)
-        print(r.getActualTCPPose())
+    sim = UrSim("pipelines/realistic.toml", "127.0.0.5", hand="demo1")
+    sim.run(duration=60.0, on_ready=print)
+
+A client in Python talks to it from another process (``posedyn ursim`` in a subprocess:
+:class:`posedyn_cli.ursim.process.UrSimProcess`): ur_rtde's binding holds the GIL while
+it waits for the controller, so an emulator thread (:meth:`UrSim.start`, the context
+manager) in the client's process never answers it; the thread is for clients that
+release the GIL (raw sockets, another language).
 
 Everything runs in one thread (the caller's with :meth:`UrSim.run`, a background one
 with :meth:`UrSim.start`): every 2 ms of wall time one controller period, in this order:
