@@ -11,13 +11,8 @@ zeroed sensor reads a mean force below 4.5 N (the one noisy reading it subtracte
 
 from __future__ import annotations
 
-import json
 import os
-import select
-import signal
 import socket
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -31,6 +26,7 @@ dashboard_client = pytest.importorskip("dashboard_client")
 
 from posedyn_cli.geometry.quaternion import quat_from_rotvec, rotation_matrix  # noqa: E402
 from posedyn_cli.ursim.ft_stream import parse_wrench  # noqa: E402
+from posedyn_cli.ursim.process import UrSimProcess  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -46,52 +42,15 @@ def address() -> str:
     return f"127.0.{_NET}.{next(_count)}"
 
 
-class Emulator:
-    """``posedyn ursim`` in a subprocess, ready when its ready line has been printed."""
-
-    def __init__(self, *args: object, timeout: float = 120.0) -> None:
-        self.host = address()
-        cmd = [sys.executable, "-m", "posedyn_cli", "ursim", "--host", self.host,
-               "--pipeline", str(PIPELINE), *map(str, args)]  # fmt: skip
-        self.proc = subprocess.Popen(
-            cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-        )
-        assert self.proc.stdout is not None
-        end, line = time.monotonic() + timeout, ""
-        while time.monotonic() < end and self.proc.poll() is None:
-            if select.select([self.proc.stdout], [], [], 0.5)[0]:
-                line = self.proc.stdout.readline()
-                break
-        if not line.startswith("ursim ready"):
-            self.proc.kill()
-            pytest.fail(f"ursim did not start: {line!r}\n{self.proc.communicate()[1]}")
-        self.stderr = ""
-
-    def stats(self) -> dict:
-        """The dashboard's ``ursim stats``."""
-        with socket.create_connection((self.host, 29999), timeout=10) as s:
-            f = s.makefile("rw")
-            f.readline()  # the welcome line
-            f.write("ursim stats\n")
-            f.flush()
-            return json.loads(f.readline())
-
-    def stop(self) -> int:
-        """SIGINT, then the exit code (130 as any posedyn command interrupted)."""
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGINT)
-            try:
-                self.proc.wait(30)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-        self.stderr = self.proc.communicate()[1]
-        return int(self.proc.returncode)
+def start(*args: object) -> UrSimProcess:
+    """``posedyn ursim`` on a fresh address with these options, ready."""
+    return UrSimProcess(PIPELINE, address(), *args)
 
 
 @pytest.fixture
-def emulator(request: pytest.FixtureRequest) -> Iterator[Emulator]:
+def emulator(request: pytest.FixtureRequest) -> Iterator[UrSimProcess]:
     """An emulator with the options the test parametrizes it with (indirectly)."""
-    em = Emulator(*getattr(request, "param", ()))
+    em = start(*getattr(request, "param", ()))
     try:
         yield em
     finally:
@@ -130,7 +89,7 @@ def servo_to(c: object, target: np.ndarray, seconds: float) -> None:
     c.servoStop()  # type: ignore[attr-defined]
 
 
-def test_receive_reads_the_served_pose_force_and_the_s_out_stream(emulator: Emulator) -> None:
+def test_receive_reads_the_served_pose_force_and_the_s_out_stream(emulator: UrSimProcess) -> None:
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
     try:
         p = pose(r)
@@ -152,7 +111,7 @@ def test_receive_reads_the_served_pose_force_and_the_s_out_stream(emulator: Emul
     assert all(np.all(np.isfinite(x)) for x in w)
 
 
-def test_control_servo_speed_stop_zero_and_the_counters(emulator: Emulator) -> None:
+def test_control_servo_speed_stop_zero_and_the_counters(emulator: UrSimProcess) -> None:
     c = rtde_control.RTDEControlInterface(emulator.host)
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
     try:
@@ -192,7 +151,7 @@ def test_control_servo_speed_stop_zero_and_the_counters(emulator: Emulator) -> N
 
 
 @pytest.mark.parametrize("emulator", [["--hand", "demo1"]], indirect=True)
-def test_teach_mode_lets_the_demonstrators_hand_move_the_arm(emulator: Emulator) -> None:
+def test_teach_mode_lets_the_demonstrators_hand_move_the_arm(emulator: UrSimProcess) -> None:
     c = rtde_control.RTDEControlInterface(emulator.host)
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
     try:
@@ -215,7 +174,7 @@ def test_teach_mode_lets_the_demonstrators_hand_move_the_arm(emulator: Emulator)
     assert emulator.stats()["commands"]["TEACH_MODE"] == 1
 
 
-def test_the_watchdog_stops_the_arm(emulator: Emulator) -> None:
+def test_the_watchdog_stops_the_arm(emulator: UrSimProcess) -> None:
     c = rtde_control.RTDEControlInterface(emulator.host)
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
     try:
@@ -234,7 +193,7 @@ def test_the_watchdog_stops_the_arm(emulator: Emulator) -> None:
 
 
 @pytest.mark.parametrize("emulator", [["--powered-off"]], indirect=True)
-def test_the_dashboard_powers_on_and_releases_the_brakes(emulator: Emulator) -> None:
+def test_the_dashboard_powers_on_and_releases_the_brakes(emulator: UrSimProcess) -> None:
     d = dashboard_client.DashboardClient(emulator.host)
     d.connect()
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
@@ -256,7 +215,7 @@ def test_the_dashboard_powers_on_and_releases_the_brakes(emulator: Emulator) -> 
 
 
 @pytest.mark.parametrize("emulator", [["--pstop-at", 3]], indirect=True)
-def test_a_protective_stop_is_seen_and_blocks_motion(emulator: Emulator) -> None:
+def test_a_protective_stop_is_seen_and_blocks_motion(emulator: UrSimProcess) -> None:
     c = rtde_control.RTDEControlInterface(emulator.host)
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
     d = dashboard_client.DashboardClient(emulator.host)
@@ -282,7 +241,7 @@ def test_a_protective_stop_is_seen_and_blocks_motion(emulator: Emulator) -> None
 
 
 @pytest.mark.parametrize("emulator", [["--drop-at", 3]], indirect=True)
-def test_a_dropped_connection_is_seen_by_the_client(emulator: Emulator) -> None:
+def test_a_dropped_connection_is_seen_by_the_client(emulator: UrSimProcess) -> None:
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
     try:
         assert r.isConnected()
@@ -294,7 +253,7 @@ def test_a_dropped_connection_is_seen_by_the_client(emulator: Emulator) -> None:
 
 
 def test_two_emulators_on_two_addresses_at_once() -> None:
-    a, b = Emulator("--seed", 1), Emulator("--seed", 2)
+    a, b = start("--seed", 1), start("--seed", 2)
     try:
         ra = rtde_receive.RTDEReceiveInterface(a.host)
         rb = rtde_receive.RTDEReceiveInterface(b.host)
@@ -310,7 +269,7 @@ def test_two_emulators_on_two_addresses_at_once() -> None:
         b.stop()
 
 
-def test_pressing_past_the_cells_force_limit_is_a_protective_stop(emulator: Emulator) -> None:
+def test_pressing_past_the_cells_force_limit_is_a_protective_stop(emulator: UrSimProcess) -> None:
     c = rtde_control.RTDEControlInterface(emulator.host)
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
     try:
@@ -337,7 +296,7 @@ def test_pressing_past_the_cells_force_limit_is_a_protective_stop(emulator: Emul
     assert "contact force" in stop or "bottomed out" in stop, stop
 
 
-def test_a_second_client_takes_over_the_running_script(emulator: Emulator) -> None:
+def test_a_second_client_takes_over_the_running_script(emulator: UrSimProcess) -> None:
     c = rtde_control.RTDEControlInterface(emulator.host)
     assert c.isProgramRunning()
     c.disconnect()  # the script keeps running, as on a UR
@@ -353,7 +312,7 @@ def test_a_second_client_takes_over_the_running_script(emulator: Emulator) -> No
 
 
 @pytest.mark.parametrize("emulator", [["--delay-at", 2, "--delay", 1.0]], indirect=True)
-def test_delayed_output_leaves_the_client_without_new_state(emulator: Emulator) -> None:
+def test_delayed_output_leaves_the_client_without_new_state(emulator: UrSimProcess) -> None:
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
     try:
         last, since, longest = r.getTimestamp(), time.monotonic(), 0.0
@@ -372,7 +331,7 @@ def test_delayed_output_leaves_the_client_without_new_state(emulator: Emulator) 
 
 
 @pytest.mark.parametrize("emulator", [["--pstop-at", 1]], indirect=True)
-def test_after_a_protective_stop_unlock_and_reupload_resume_control(emulator: Emulator) -> None:
+def test_after_a_protective_stop_unlock_and_reupload_resume_control(emulator: UrSimProcess) -> None:
     r = rtde_receive.RTDEReceiveInterface(emulator.host)
     d = dashboard_client.DashboardClient(emulator.host)
     d.connect()
