@@ -25,7 +25,9 @@ from posedyn_cli.ursim.protocol import (
     package,
     parse_names,
     safety_status_bits,
+    text_message,
 )
+from posedyn_cli.ursim.rtde_server import parse_text_message
 from posedyn_cli.ursim.script_port import split_programs
 from posedyn_cli.ursim.serve import check_host
 
@@ -158,3 +160,11 @@ def test_bad_options_are_one_line_and_exit_2(args: list[str], words: str) -> Non
     lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and words in lines[0], res.stderr
     assert "Traceback" not in res.stderr
+
+
+def test_a_clients_text_message_is_read_in_both_protocols() -> None:
+    v2 = text_message("hello", source="client")
+    kind, payload = PackageReader().feed(v2)[0]
+    assert kind == Package.TEXT_MESSAGE
+    assert parse_text_message(payload, 2) == "[client] hello"
+    assert parse_text_message(b"\x01hi", 1) == "hi"

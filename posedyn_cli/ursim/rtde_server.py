@@ -3,8 +3,9 @@
 Per client, as the RTDE guide describes: the protocol version request (1 and 2 are
 accepted), the controller version, one output recipe (frequency 1 … 500 Hz, sent every
 ``round(500 / frequency)`` controller periods once started) and any number of input
-recipes (ids from 1 in the order they are set up). A variable the controller does not have
-is answered ``NOT_FOUND`` (and the recipe is refused, id 0). Input packages are handed to
+recipes (ids from 1 in the order they are set up); a client's text message is logged. A
+variable the controller does not have is answered ``NOT_FOUND`` (and the recipe is
+refused, id 0). Input packages are handed to
 the emulator (:meth:`posedyn_cli.ursim.server.UrSim.rtde_inputs`), which applies them
 after the configured transport latency.
 """
@@ -34,6 +35,21 @@ if TYPE_CHECKING:
     from posedyn_cli.ursim.server import UrSim
 
 _VERSION = struct.Struct(">IIII")
+
+
+def parse_text_message(payload: bytes, protocol: int) -> str:
+    """The text of a client's RTDE_TEXT_MESSAGE (protocol 2: message, source, level;
+    protocol 1: level, message)."""
+    try:
+        if protocol >= 2:
+            n = payload[0]
+            message = payload[1 : 1 + n].decode("utf-8", "replace")
+            m = payload[1 + n]
+            source = payload[2 + n : 2 + n + m].decode("utf-8", "replace")
+            return f"[{source}] {message}"
+        return payload[1:].decode("utf-8", "replace")
+    except IndexError:
+        return payload.decode("utf-8", "replace")
 
 
 class RtdeConnection(Connection):
@@ -107,7 +123,7 @@ class RtdeConnection(Connection):
             self.started = False
             self._reply(kind, bytes([1]))
         elif kind == Package.TEXT_MESSAGE:
-            pass
+            log(f"RTDE client {self.peer} says: {parse_text_message(payload, self.protocol)}")
         else:
             self.sim.stats.bad_packages += 1
 
