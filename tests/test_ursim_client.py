@@ -355,3 +355,25 @@ def test_after_a_protective_stop_unlock_and_reupload_resume_control(emulator: Ur
     finally:
         r.disconnect()
         d.disconnect()
+
+
+@pytest.mark.parametrize("emulator", [["--estop-at", 2]], indirect=True)
+def test_an_emergency_stop_is_seen_and_restart_safety_recovers(emulator: UrSimProcess) -> None:
+    r = rtde_receive.RTDEReceiveInterface(emulator.host)
+    d = dashboard_client.DashboardClient(emulator.host)
+    d.connect()
+    try:
+        assert wait_until(r.isEmergencyStopped, 10.0)
+        assert r.getSafetyMode() == 7 and r.getRobotMode() == 3
+        assert "ROBOT_EMERGENCY_STOP" in d.safetystatus()
+        d.restartSafety()  # stands for releasing the button
+        d.powerOn()
+        d.brakeRelease()
+        assert wait_until(lambda: r.getSafetyMode() == 1 and r.getRobotMode() == 7, 2.0)
+        c = rtde_control.RTDEControlInterface(emulator.host)
+        assert c.isProgramRunning()
+        c.stopScript()
+        c.disconnect()
+    finally:
+        r.disconnect()
+        d.disconnect()

@@ -82,6 +82,13 @@ _RATE = Range(1.0, 500.0, "Hz", "the UR controller's 500 Hz at most")
     help="Fault: a protective stop at S s.",
 )
 @click.option(
+    "--estop-at",
+    type=ranged(_TIME),
+    default=None,
+    metavar="S",
+    help="Fault: an emergency stop at S s (the dashboard's 'restart safety' releases it).",
+)
+@click.option(
     "--delay-at",
     type=ranged(_TIME),
     default=None,
@@ -122,6 +129,7 @@ def command(
     powered_off: bool,
     drop_at: float | None,
     pstop_at: float | None,
+    estop_at: float | None,
     delay_at: float | None,
     delay: float,
     ft_port: int,
@@ -139,7 +147,11 @@ def command(
 
     try:
         faults = FaultPlan(
-            drop_at=drop_at, protective_stop_at=pstop_at, delay_at=delay_at, delay=delay
+            drop_at=drop_at,
+            protective_stop_at=pstop_at,
+            estop_at=estop_at,
+            delay_at=delay_at,
+            delay=delay,
         )
     except ValueError as exc:
         raise ConfigError(f"--delay-at/--delay: {exc}") from None

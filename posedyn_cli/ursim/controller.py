@@ -137,6 +137,14 @@ class ControllerState:
             log(f"protective stop at t={now:.3f} s: {reason}")
         self.stop_program(f"protective stop: {reason}")
 
+    def emergency_stop(self, now: float, reason: str) -> None:
+        """An emergency stop: the program stops, the arm is powered off on its brakes."""
+        if self.safety_mode != SafetyMode.ROBOT_EMERGENCY_STOP:
+            self.safety_mode = SafetyMode.ROBOT_EMERGENCY_STOP
+            log(f"emergency stop at t={now:.3f} s: {reason}")
+        self.stop_program(f"emergency stop: {reason}")
+        self.robot_mode = RobotMode.POWER_OFF
+
     def unlock_protective_stop(self, now: float) -> str:
         """The dashboard's ``unlock protective stop``; returns its answer."""
         if self.safety_mode != SafetyMode.PROTECTIVE_STOP:

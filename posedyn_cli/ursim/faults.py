@@ -8,6 +8,9 @@ logged (``ursim: fault ...``) and recorded in :attr:`FaultPlan.fired`.
 * ``protective_stop_at``: a protective stop (the program stops, the arm holds). A
   contact force over ``[cell].max_contact_force``, a joint limit or an unreachable pose
   raise one too, whenever they happen.
+* ``estop_at``: an emergency stop (``ROBOT_EMERGENCY_STOP``: the program stops, the arm
+  holds, the robot is powered off); the dashboard's ``restart safety`` stands for
+  releasing the button (then power on and brake release).
 * ``delay_at`` / ``delay``: from that time on every RTDE data package leaves ``delay`` s
   late (the client's deadlines pass without new state).
 """
@@ -24,12 +27,13 @@ class FaultPlan:
 
     drop_at: float | None = None
     protective_stop_at: float | None = None
+    estop_at: float | None = None
     delay_at: float | None = None
     delay: float = 0.0
     fired: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in ("drop_at", "protective_stop_at", "delay_at"):
+        for name in ("drop_at", "protective_stop_at", "estop_at", "delay_at"):
             v = getattr(self, name)
             if v is not None and not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a finite time >= 0 s")

@@ -437,6 +437,11 @@ class UrSim:
             log(f"fault at t={t:.3f} s: dropped {n} connections and stopped listening")
         if f.due("protective_stop_at", t):
             self._protective_stop("injected fault (--pstop-at)")
+        if f.due("estop_at", t):
+            self.stats.protective_stops.append(f"t={t:.3f} s: emergency stop (--estop-at)")
+            st.emergency_stop(t, "injected fault (--estop-at)")
+            self._end_script()
+            arm.hold_measured()
         self._apply_inputs()
         if (
             self._watchdog is not None
@@ -473,9 +478,9 @@ class UrSim:
                     c.send(line)
 
     def _protective_stop(self, reason: str) -> None:
-        if self.state.safety_mode == SafetyMode.PROTECTIVE_STOP:
-            # the cause may persist while the arm holds (a force still above the limit):
-            # one stop, counted once
+        if self.state.safety_mode != SafetyMode.NORMAL:
+            # the cause may persist while the arm holds (a force still above the limit),
+            # or another stop is on already: one stop, counted once
             self.arm.hold_measured()
             return
         self.stats.protective_stops.append(f"t={self.now:.3f} s: {reason}")
