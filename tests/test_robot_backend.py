@@ -184,7 +184,8 @@ def test_a_fault_of_the_robot_stops_with_its_reason(fault, reason):
             state = robot.read()
     robot.stop()
     assert robot.stop_reason is not None and reason in robot.stop_reason
-    assert arm.calls["servoStop"] == 1
+    # a stop is sent where the link and the program are there; else the controller holds
+    assert arm.calls["servoStop"] == (1 if fault in ("protective", "estop") else 0)
 
 
 def test_a_frozen_robot_clock_is_a_lost_connection():
@@ -206,7 +207,7 @@ def test_a_slow_period_is_a_missed_deadline():
     time.sleep(0.05)  # 5 periods of work, above the 20 ms floor
     with pytest.raises(RobotStopError, match="missed deadline"):
         robot.command(state.position, state.quaternion)
-    assert arm.calls["servoL"] == 3  # the mode's, one period's, and the late one
+    assert arm.calls["servoL"] == 2  # the mode's and one period's: the late one is not sent
 
 
 def test_a_command_beyond_the_limits_is_not_sent():

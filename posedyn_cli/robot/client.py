@@ -11,12 +11,14 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from posedyn_cli.errors import ConfigError, DataError
 
-__all__ = ["INSTALL_HINT", "UrLink", "connect", "import_ur_rtde"]
+__all__ = ["INSTALL_HINT", "UrLink", "call_with_timeout", "connect", "import_ur_rtde"]
 
 #: The one line a missing ur_rtde is reported with.
 INSTALL_HINT = "the robot path needs ur_rtde: pip install posedyn[robot]"
@@ -40,6 +42,25 @@ def import_ur_rtde() -> tuple[Any, Any]:
     return control, receive
 
 
+def call_with_timeout(fn: Callable[[], Any], timeout: float) -> bool:
+    """Call ``fn`` in a daemon thread and wait at most ``timeout`` s; True if it returned.
+
+    ur_rtde's synchronous commands wait for the control script's answer; on a link that
+    died under them they can wait for ever. A stop must never hang the process: if it
+    does not return, the robot's watchdog stops the arm. Its exceptions are swallowed
+    for the same reason.
+    """
+    done = threading.Event()
+
+    def run() -> None:
+        with contextlib.suppress(Exception):
+            fn()
+        done.set()
+
+    threading.Thread(target=run, name="ur-stop", daemon=True).start()
+    return done.wait(timeout)
+
+
 @dataclass
 class UrLink:
     """The two open interfaces of one robot.
@@ -59,15 +80,17 @@ class UrLink:
     receive: Any
 
     def close(self) -> None:
-        """Stop ur_rtde's control script and close both interfaces (errors ignored: the
-        link may already be gone)."""
-        for call in (
-            lambda: self.control.stopScript(),
-            lambda: self.control.disconnect(),
-            lambda: self.receive.disconnect(),
-        ):
-            with contextlib.suppress(Exception):  # a dead link cannot be closed more
-                call()
+        """Stop ur_rtde's control script and close both interfaces, each call left after
+        a timeout and its errors ignored (the link may already be gone)."""
+        control, receive = self.control, self.receive
+        try:
+            alive = bool(control.isConnected())
+        except Exception:  # noqa: BLE001
+            alive = False
+        if alive:
+            call_with_timeout(lambda: control.stopScript(), 2.0)
+        call_with_timeout(lambda: control.disconnect(), 2.0)
+        call_with_timeout(lambda: receive.disconnect(), 2.0)
 
 
 def connect(host: str, period: float) -> UrLink:

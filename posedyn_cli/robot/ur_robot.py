@@ -55,7 +55,7 @@ from posedyn_cli.errors import SimulationError
 from posedyn_cli.geometry.quaternion import rotvec_between
 from posedyn_cli.interfaces.planner import Planner, PlannerStep
 from posedyn_cli.interfaces.robot import RobotState, ToolGeometry
-from posedyn_cli.robot.client import UrLink
+from posedyn_cli.robot.client import UrLink, call_with_timeout
 from posedyn_cli.robot.frames import pose_from_ur, pose_to_ur, tcp_offset, wrench_at_sensor
 from posedyn_cli.robot.limits import SafetyLimits
 from posedyn_cli.robot.sensors import OuterSensor, SensorError
@@ -76,6 +76,8 @@ WATCHDOG_FREQUENCY = 10.0
 DEADLINE_FLOOR = 0.02
 #: The deceleration of a stop, m/s² (ur_rtde's default of servoStop and stopL).
 STOP_DECELERATION = 10.0
+#: How long a stop command may block before it is left to the robot's watchdog, s.
+STOP_TIMEOUT = 2.0
 
 
 class RobotStopError(SimulationError):
@@ -385,6 +387,14 @@ class UrRobot:
         reason = self.limits.check_command(position, quaternion, last.position, last.quaternion)
         if reason is not None:
             self._stop_now(reason)
+        late = time.perf_counter() - self._mark_wall
+        if late > max(self.max_overrun * self.control_period, DEADLINE_FLOOR):
+            # the command of a period this late is not sent
+            self._stop_now(
+                f"missed deadline: a period's work took {1000 * late:.1f} ms, above "
+                f"{self.max_overrun:g} x the {1000 * self.control_period:g} ms period "
+                f"(and the {1000 * DEADLINE_FLOOR:g} ms floor)"
+            )
         control = self.link.control
         pose = pose_to_ur(position, quaternion)
         if self.dry_run:
@@ -416,12 +426,6 @@ class UrRobot:
         self.timing.work.append(work)
         if work > self.control_period:
             self.timing.overruns += 1
-        if work > max(self.max_overrun * self.control_period, DEADLINE_FLOOR):
-            self._stop_now(
-                f"missed deadline: a period's work took {1000 * work:.1f} ms, above "
-                f"{self.max_overrun:g} x the {1000 * self.control_period:g} ms period "
-                f"(and the {1000 * DEADLINE_FLOOR:g} ms floor)"
-            )
         self._call(lambda: control.waitPeriod(self._mark), "waitPeriod")
         self._wait_robot_clock(last.t)
         self.timing.wait.append(time.perf_counter() - toc)
@@ -454,7 +458,9 @@ class UrRobot:
 
     def stop(self, reason: str | None = None) -> None:
         """Bring the arm to rest (``servoStop`` or ``speedStop``); safe to call repeatedly
-        and on a dead link. ``reason`` is kept if no earlier one was."""
+        and on a dead link (no stop is sent where the link or the program is gone: the
+        controller holds the arm then; a stop that blocks is left after ``STOP_TIMEOUT``).
+        ``reason`` is kept if no earlier one was."""
         if reason is not None and self.stop_reason is None:
             self.stop_reason = reason
         was = self._streaming
@@ -463,12 +469,15 @@ class UrRobot:
             return
         control = self.link.control
         try:
-            if self.servo.mode == "servoL":
-                control.servoStop(STOP_DECELERATION)
-            else:
-                control.speedStop(STOP_DECELERATION)
-        except Exception:  # noqa: BLE001  (a lost link: the watchdog stops the arm)
-            pass
+            alive = bool(control.isConnected()) and bool(control.isProgramRunning())
+        except Exception:  # noqa: BLE001
+            alive = False
+        if not alive:  # a lost link or a stopped program: the controller holds the arm
+            return
+        if self.servo.mode == "servoL":
+            call_with_timeout(lambda: control.servoStop(STOP_DECELERATION), STOP_TIMEOUT)
+        else:
+            call_with_timeout(lambda: control.speedStop(STOP_DECELERATION), STOP_TIMEOUT)
 
     def _stop_now(self, reason: str) -> None:
         if self.stop_reason is None:
