@@ -16,9 +16,10 @@ arm. One demonstration per call:
 * **demo 2** along the reference from ``posedyn normals``: the pose follows the reference
   in the tangent plane and in orientation, admittance B (eq. 6, ``[control.admittance_b]``)
   along the reference's tool axis follows the S_in force along it; the operator pushes.
-  After an approach (``approach_height`` back along the first tool axis, where the sensors
-  are zeroed in free space), the arm moves to ``[demo2] start_gap`` above the first pose
-  and the reference waits ``[demo2] settle_time`` s for the push to land the tool. Columns:
+  The arm moves to ``[demo2] start_gap`` above the first pose (through an approach
+  ``approach_height`` back along the first tool axis, unless it stands there already),
+  the sensors are zeroed there in free space, and the reference waits ``[demo2]
+  settle_time`` s for the push to land the tool. Columns:
   the tip pose and the contact wrench F_e in {E} (from S_out; with the UR's own sensor
   alone, what that one sensor reads, as ``demo-record --force-sensor inner`` writes it).
 
@@ -50,7 +51,7 @@ from posedyn_cli.control.kernels import warm_up as warm_up_kernels
 from posedyn_cli.control.sensing import contact_wrench, inner_wrench
 from posedyn_cli.control.supervisor import SupervisorParams
 from posedyn_cli.errors import ConfigError, DataError
-from posedyn_cli.geometry.quaternion import matrix_from_quat
+from posedyn_cli.geometry.quaternion import angular_distance, matrix_from_quat
 from posedyn_cli.interfaces.planner import MAX_STEPS, steps_for
 from posedyn_cli.io.outputs import check_output_file, writes_outputs
 from posedyn_cli.io.trajectory import pose_frame, read_trajectory, write_trajectory
@@ -76,6 +77,10 @@ __all__ = ["DEMO_PERIOD", "record_demo_on_robot"]
 
 #: The default sample and control period of a demonstration on the robot, s (500 Hz).
 DEMO_PERIOD = 0.002
+#: Demo 2 starts where the arm stands when it is this close to the start, m and rad;
+#: else it approaches from ``approach_height`` back along the tool axis first.
+START_TOLERANCE = 0.005
+START_TURN_TOLERANCE = 0.05
 
 
 @dataclass
@@ -331,11 +336,17 @@ def _demo2(
     contact_wrench(st, robot.tool)
     adm.reset()
     speed, turn = options.approach_speed, options.approach_angular_speed
+    gap_p = p0 - cfg.start_gap * z0
     robot.start()
-    move_to(robot, p0 - options.approach_height * z0, q0, speed, turn)
+    if (
+        float(np.linalg.norm(st.position - gap_p)) > START_TOLERANCE
+        or float(angular_distance(st.quaternion, q0)) > START_TURN_TOLERANCE
+    ):
+        move_to(robot, p0 - options.approach_height * z0, q0, speed, turn)
+        move_to(robot, gap_p, q0, speed, turn)
+    # zeroed in free space, start_gap above the first pose, right before the push lands it
     tell("hands off the tool: zeroing the sensors")
     robot.zero_sensors()
-    move_to(robot, p0 - cfg.start_gap * z0, q0, speed, turn)
     robot.new_phase()
     tell(f"demo 2: push the tool onto the mold ({cfg.settle_time:g} s), then along the reference")
     dt = robot.control_period
