@@ -3,7 +3,8 @@
 Run::
 
     .venv/bin/python benchmarks/robot_timing.py --model build/model-ds.npz \
-        [--periods 0.02 0.002] [--host 127.0.0.61] [--sim-run build/runs/ds-nominal/rep-00]
+        [--periods 0.02 0.002] [--host 127.0.0.61] [--sim-run build/runs/ds-nominal/rep-00] \
+        [--servo servoL|speedL] [--lookahead-time 0.1] [--servo-gain 300]
 
 For each control period it starts ``posedyn ursim`` (``pipelines/layup.toml``, the arm at
 the ``nominal`` start of the shipped demo 2) in a subprocess, runs ``reproduce --robot``'s
@@ -38,6 +39,7 @@ import numpy as np
 
 from posedyn_cli.io.run_dir import read_run_dir
 from posedyn_cli.robot.client import connect
+from posedyn_cli.robot.ur_robot import ServoSettings
 from posedyn_cli.stages.robot_run import RobotOptions, reproduce_on_robot
 
 REPO = Path(__file__).resolve().parents[1]
@@ -76,7 +78,9 @@ def _emulator(host: str, stats: Path) -> subprocess.Popen[str]:
     raise SystemExit(f"posedyn ursim did not start: {proc.communicate()[1]}")
 
 
-def measure(model: Path, period: float, host: str, out: Path) -> tuple[dict[str, Any], Path]:
+def measure(
+    model: Path, period: float, host: str, out: Path, servo: ServoSettings
+) -> tuple[dict[str, Any], Path]:
     """One run at ``period``; the emulator's summary and the run directory."""
     stats = out / f"ursim-{period:g}.json"
     procs: list[subprocess.Popen[str]] = []
@@ -88,7 +92,7 @@ def measure(model: Path, period: float, host: str, out: Path) -> tuple[dict[str,
     try:
         res = reproduce_on_robot(
             PIPELINE, DEMO, model, "ds", "nominal", out / f"run-{period:g}",
-            RobotOptions(host=host, max_overrun=10.0), control_period=period,
+            RobotOptions(host=host, max_overrun=10.0, servo=servo), control_period=period,
             confirm=lambda plan: True, link_factory=link,
         )  # fmt: skip
     finally:
@@ -97,6 +101,8 @@ def measure(model: Path, period: float, host: str, out: Path) -> tuple[dict[str,
             proc.wait(30)
     if res.run_dir is None:
         raise SystemExit("no run directory")
+    if res.aborted:
+        print(f"aborted: {res.aborted}", file=sys.stderr)
     return json.loads(stats.read_text()), res.run_dir
 
 
@@ -112,12 +118,16 @@ def main() -> None:
     ap.add_argument("--host", default="127.0.0.61")
     ap.add_argument("--sim-run", type=Path, default=None, help="an in-process run directory")
     ap.add_argument("--out", type=Path, default=None, help="keep the runs here")
+    ap.add_argument("--servo", choices=("servoL", "speedL"), default="servoL")
+    ap.add_argument("--lookahead-time", type=float, default=ServoSettings.lookahead_time)
+    ap.add_argument("--servo-gain", type=float, default=ServoSettings.gain)
     args = ap.parse_args()
     out = args.out or Path(tempfile.mkdtemp(prefix="robot-timing-"))
     out.mkdir(parents=True, exist_ok=True)
     runs = []
     for period in args.periods:
-        summary, run_dir = measure(args.model, period, args.host, out)
+        servo = ServoSettings(args.servo, args.lookahead_time, args.servo_gain)
+        summary, run_dir = measure(args.model, period, args.host, out, servo)
         runs.append((period, summary, read_run_dir(run_dir)))
     print("| period | part | median (ms) | p95 (ms) | p99 (ms) | max (ms) |")
     print("|---:|---|---:|---:|---:|---:|")
@@ -144,7 +154,10 @@ def main() -> None:
             f"motion commands; emulator overruns {summary.get('overruns')}, slip "
             f"{summary.get('slip_ms')} ms, real-time factor of the run {rt:.2f}"
         )
-    print(f"runs in {out}")
+    print(
+        f"{args.servo} (look-ahead {args.lookahead_time:g} s, gain {args.servo_gain:g}); "
+        f"runs in {out}"
+    )
 
 
 if __name__ == "__main__":

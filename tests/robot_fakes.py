@@ -93,6 +93,9 @@ class FakeControl:
         self.arm.tcp = list(tcp)
         return True
 
+    def getTCPOffset(self) -> list[float]:  # noqa: N802
+        return list(self.arm.tcp or [0.0] * 6)
+
     def setPayload(self, mass: float, cog: list[float]) -> bool:
         self._count("setPayload")
         return True

@@ -197,3 +197,79 @@ def test_a_missed_deadline_ends_the_run_with_its_reason(tmp_path, monkeypatch):
         RUN_DIR_FILES
     )
     assert stats[0]["motion_commands"] > 100  # it ran the task until the late period
+
+
+def _cli(*args: object, timeout: float = 240) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "posedyn_cli", *map(str, args)],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+
+
+@pytest.fixture(scope="module")
+def robot_demo2(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Demo 2 recorded on the emulated arm (its demo-2 hand pushes along the reference),
+    the contact force from the emulator's S_out stream (the paper's two-sensor tool)."""
+    tmp = tmp_path_factory.mktemp("chain")
+    em = Emulator(tmp, "--hand", "demo2", "--reference", REFERENCE, "--start", "demo2")
+    try:
+        out = _cli(
+            "demo-record", "--pipeline", PIPELINE, "--stage", 2, "--reference", REFERENCE,
+            "-o", tmp / "demo2.parquet", "--robot", em.host, "--yes", "--control-period", 0.004,
+            "--max-overrun", 10, "--outer-sensor", f"{em.host}:63351",
+        )  # fmt: skip
+    finally:
+        em.stop()
+    assert out.returncode == 0, out.stderr
+    return tmp / "demo2.parquet"
+
+
+def test_chain_demo_record_on_the_robot_is_a_demo(robot_demo2):
+    from posedyn_cli.io.trajectory import read_trajectory
+
+    d = read_trajectory(robot_demo2, kinds=("demo",))
+    assert d.meta["source"] == "robot" and d.fields["fz"]["frame"] == "E"
+    assert np.median(np.diff(d.t)) == pytest.approx(0.004, rel=0.05)
+    # the hand pushed the tool onto the mold: the demo holds a pressing force
+    assert np.median(d.data["fz"]) > 3.0
+
+
+def test_chain_fit_and_reproduce_on_the_robot(robot_demo2, tmp_path):
+    model = tmp_path / "model.npz"
+    fit = _cli("fit", robot_demo2, "-o", model, "--maps", 60)
+    assert fit.returncode == 0, fit.stderr
+    em = Emulator(tmp_path, "--start", "nominal", "--demo", robot_demo2)
+    try:
+        out = _cli(
+            "reproduce", "--pipeline", PIPELINE, "--demo", robot_demo2, "--model", model,
+            "--planner", "ds", "--scenario", "nominal", "-o", tmp_path / "run",
+            "--robot", em.host, "--yes", "--max-overrun", 10, "--outer-sensor", f"{em.host}:63351",
+        )  # fmt: skip
+    finally:
+        stats = em.stop()
+    assert out.returncode == 0, out.stderr
+    run = read_run_dir(tmp_path / "run")
+    assert set(RUN_DIR_FILES) <= {p.name for p in (tmp_path / "run").iterdir()}
+    assert run.metrics["outcome"] == "completed", run.metrics.get("outcome_reason")
+    assert stats["motion_commands"] == run.metrics["extra"]["robot"]["motion_commands"]
+
+
+def test_reproduce_with_the_emulators_interaction_hand(tmp_path):
+    # the emulator's hand grabs and pulls twice (the interaction scenario's script); the
+    # robot path has no simulated hand of its own and meets it as a real operator
+    em = Emulator(tmp_path, "--hand", "interaction", "--demo", DEMO, "--start", "nominal")
+    try:
+        out = _cli(
+            "reproduce", "--pipeline", PIPELINE, "--demo", DEMO, "--planner", "offline",
+            "--scenario", "nominal", "-o", tmp_path / "run", "--robot", em.host, "--yes",
+            "--max-overrun", 10, "--allow-aborted", "--outer-sensor", f"{em.host}:63351",
+        )  # fmt: skip
+    finally:
+        em.stop()
+    assert out.returncode == 0, out.stderr
+    run = read_run_dir(tmp_path / "run")
+    entered = run.events[(run.events["kind"] == "transition") & (run.events["to_subtask"] == 3)]
+    assert len(entered) >= 1, run.events.to_string()

@@ -76,13 +76,13 @@ def robot_options(fn: FC) -> FC:
         click.option(
             "--lookahead-time",
             type=click.FloatRange(0.03, 0.2),
-            default=0.1,
+            default=0.03,
             help="With --robot: servoL's look-ahead time, s.",
         ),
         click.option(
             "--servo-gain",
             type=click.FloatRange(100, 2000),
-            default=300.0,
+            default=2000.0,
             help="With --robot: servoL's proportional gain.",
         ),
         click.option(
@@ -116,7 +116,7 @@ def check_robot_only(robot: str | None, values: dict[str, Any]) -> None:
     """Refuse an option of the robot path given without ``--robot`` (ConfigError)."""
     if robot is not None:
         return
-    defaults = {"servo": "servoL", "lookahead_time": 0.1, "servo_gain": 300.0}
+    defaults = {"servo": "servoL", "lookahead_time": 0.03, "servo_gain": 2000.0}
     defaults.update(workspace_margin=0.05, max_overrun=3.0)
     for name in ROBOT_ONLY:
         v = values.get(name)
@@ -152,8 +152,8 @@ def robot_settings(robot: str, values: dict[str, Any]) -> Any:
         outer_sensor=values.get("outer_sensor"),
         servo=ServoSettings(
             mode=values.get("servo") or "servoL",
-            lookahead_time=float(values.get("lookahead_time") or 0.1),
-            gain=float(values.get("servo_gain") or 300.0),
+            lookahead_time=float(values.get("lookahead_time") or 0.03),
+            gain=float(values.get("servo_gain") or 2000.0),
         ),
         workspace_margin=float(values.get("workspace_margin") or 0.05),
         max_overrun=float(values.get("max_overrun") or 3.0),

@@ -74,6 +74,10 @@ WATCHDOG_FREQUENCY = 10.0
 #: A period's work shorter than this is never a missed deadline, s (see the module
 #: docstring).
 DEADLINE_FLOOR = 0.02
+#: How long the controller may take to report a new TCP offset active, s.
+TCP_SETTLE_TIMEOUT = 2.0
+#: Then the state stream's frames after it (25 frames of 2 ms, beyond an RTDE latency), s.
+TCP_SETTLE_FRAMES = 0.05
 #: The deceleration of a stop, m/s² (ur_rtde's default of servoStop and stopL).
 STOP_DECELERATION = 10.0
 #: How long a stop command may block before it is left to the robot's watchdog, s.
@@ -94,16 +98,19 @@ class ServoSettings:
         ``servoL``: the pose itself, the robot's servo follows it with its look-ahead;
         ``speedL``: the twist that reaches the pose in one period from the measured one.
     lookahead_time : float
-        servoL's look-ahead, s (ur_rtde's range 0.03–0.2).
+        servoL's look-ahead, s (ur_rtde's range 0.03–0.2). The default, the shortest, is
+        also ``[realism.servo]``'s: against ``posedyn ursim`` a look-ahead of 0.1 s (gain
+        300) lagged the arm 4 mm behind its commands and made demo 2's admittance B (the
+        paper's light 0.3 N·s/m) push the tool pad to its stop (docs/real-robot.md).
     gain : float
-        servoL's proportional gain (100–2000).
+        servoL's proportional gain (100–2000; the default the stiffest).
     acceleration : float
         speedL's tool acceleration, m/s².
     """
 
     mode: str = "servoL"
-    lookahead_time: float = 0.1
-    gain: float = 300.0
+    lookahead_time: float = 0.03
+    gain: float = 2000.0
     acceleration: float = 1.0
 
     def __post_init__(self) -> None:
@@ -225,8 +232,20 @@ class UrRobot:
             The controller refused either.
         """
         control = self.link.control
-        if not self._call(lambda: control.setTcp(tcp_offset(self.tool)), "setTcp"):
+        tcp = tcp_offset(self.tool)
+        if not self._call(lambda: control.setTcp(tcp), "setTcp"):
             raise RobotStopError("the controller refused setTcp")
+        # the state stream carries the new TCP only a few RTDE frames later: wait for the
+        # controller to report it active, then for the frames after it
+        deadline = time.perf_counter() + TCP_SETTLE_TIMEOUT
+        while time.perf_counter() < deadline:
+            active = self._call(lambda: control.getTCPOffset(), "getTCPOffset")
+            if np.allclose(np.asarray(active, dtype=np.float64), tcp, atol=1e-6):
+                break
+            time.sleep(0.01)
+        else:
+            raise RobotStopError(f"the controller did not take the TCP offset {tcp}")
+        time.sleep(TCP_SETTLE_FRAMES)
         if payload is not None:
             mass, cog = payload
             if not self._call(lambda: control.setPayload(float(mass), list(cog)), "setPayload"):
