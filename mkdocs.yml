@@ -69,6 +69,7 @@ nav:
       - Demos of many strokes: strokes.md
       - Sweeps on a cluster: sweeps.md
       - A UR controller served by the cell (ursim): ursim.md
+      - On a real UR arm (--robot): real-robot.md
       - File contracts: file-contracts.md
       - The shipped pipelines: pipelines.md
       - Physical ranges: ranges.md
