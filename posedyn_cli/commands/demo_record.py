@@ -6,8 +6,8 @@ from pathlib import Path
 
 import click
 
-from posedyn_cli.commands.options import SEED, positive
-from posedyn_cli.commands.robot_options import robot_options
+from posedyn_cli.commands.options import SEED, ranged
+from posedyn_cli.commands.robot_options import DEMO_DURATION, DEMO_PERIOD, robot_options
 from posedyn_cli.errors import ConfigError
 
 
@@ -44,13 +44,13 @@ from posedyn_cli.errors import ConfigError
 )
 @click.option(
     "--duration",
-    type=positive(3600.0, "s"),
+    type=ranged(DEMO_DURATION),
     default=None,
     help="With --robot, --stage 1: how long to record, s.",
 )
 @click.option(
     "--control-period",
-    type=click.FloatRange(0.002, 0.1),
+    type=ranged(DEMO_PERIOD),
     default=None,
     help="With --robot: control and sample period, s. Default: 0.002 (500 Hz, the RTDE rate).",
 )

@@ -13,10 +13,21 @@ from typing import Any, TypeVar
 
 import click
 
-from posedyn_cli.commands.options import positive
+from posedyn_cli.commands.options import ranged
 from posedyn_cli.errors import ConfigError
+from posedyn_cli.ranges import Range
 
 FC = TypeVar("FC", bound=Callable[..., Any])
+
+#: The ranges of the robot path's float options.
+LOOKAHEAD_TIME = Range(0.03, 0.2, "s", "ur_rtde's servoL look-ahead range")
+SERVO_GAIN = Range(100.0, 2000.0, "1", "ur_rtde's servoL gain range")
+WORKSPACE_MARGIN = Range(
+    0.0, 0.5, "m", "around the task, inside a UR5e's 0.85 m reach", min_open=True
+)
+MAX_OVERRUN = Range(1.0, 100.0, "1", "control periods: one late period to a hundred")
+DEMO_DURATION = Range(0.0, 3600.0, "s", "a demonstration of at most an hour", min_open=True)
+DEMO_PERIOD = Range(0.002, 0.1, "s", "the RTDE rate of an e-series (500 Hz) to 10 Hz")
 
 #: The word typed at the prompt that lets the arm move.
 CONFIRM_WORD = "move"
@@ -75,26 +86,26 @@ def robot_options(fn: FC) -> FC:
         ),
         click.option(
             "--lookahead-time",
-            type=click.FloatRange(0.03, 0.2),
+            type=ranged(LOOKAHEAD_TIME),
             default=0.03,
             help="With --robot: servoL's look-ahead time, s.",
         ),
         click.option(
             "--servo-gain",
-            type=click.FloatRange(100, 2000),
+            type=ranged(SERVO_GAIN),
             default=2000.0,
             help="With --robot: servoL's proportional gain.",
         ),
         click.option(
             "--workspace-margin",
-            type=positive(0.5, "m"),
+            type=ranged(WORKSPACE_MARGIN),
             default=0.05,
             help="With --robot: the workspace box is the demo's positions, the start "
             "and approach poses and the arm's pose at connection, grown by this, m.",
         ),
         click.option(
             "--max-overrun",
-            type=click.FloatRange(1.0, 100.0),
+            type=ranged(MAX_OVERRUN),
             default=3.0,
             help="With --robot: a period whose work takes longer than this many control "
             "periods ends the run (missed deadline).",
