@@ -378,3 +378,56 @@ def test_stage_unreachable_robot_is_one_line(tmp_path):
             RobotOptions(host="127.0.0.9", dry_run=True),
             link_factory=refuse,
         )
+
+
+# -- the external sensor's stream ---------------------------------------------------
+
+
+def test_socket_sensor_reads_the_latest_line_and_reports_a_silent_stream():
+    import socket
+    import threading
+
+    from posedyn_cli.robot.sensors import SensorError, SocketSensor, TaredSensor
+
+    server = socket.create_server(("127.0.0.1", 0))
+    port = server.getsockname()[1]
+    lines = [b"( 1.0 , 2.0 , 3.0 , 0.1 , 0.2 , 0.3 )\n", b"4 5 6 0.4 0.5 0.6\n"]
+    go_on, done = threading.Event(), threading.Event()
+
+    def serve() -> None:
+        conn, _ = server.accept()
+        conn.sendall(lines[0])
+        go_on.wait(5)
+        conn.sendall(lines[1])
+        done.wait(5)  # then silent, still connected
+        conn.close()
+
+    threading.Thread(target=serve, daemon=True).start()
+    sensor = SocketSensor("127.0.0.1", port, timeout=0.3)
+    try:
+        assert np.allclose(sensor.read(), [1, 2, 3, 0.1, 0.2, 0.3])
+        tared = TaredSensor(sensor)
+        tared.tare()
+        go_on.set()
+        time.sleep(0.1)
+        assert np.allclose(tared.read(), [3, 3, 3, 0.3, 0.3, 0.3])
+        time.sleep(0.5)
+        with pytest.raises(SensorError, match="no reading for"):
+            sensor.read()
+        done.set()
+        time.sleep(0.3)
+        with pytest.raises(SensorError, match="stream was closed"):
+            sensor.read()
+    finally:
+        done.set()
+        sensor.close()
+        server.close()
+
+
+def test_outer_sensor_address_is_checked():
+    from posedyn_cli.robot.sensors import parse_sensor_address
+
+    assert parse_sensor_address("127.0.0.5:63351") == ("127.0.0.5", 63351)
+    for bad in ("127.0.0.5", ":63351", "host:0", "host:port"):
+        with pytest.raises(ConfigError, match="--outer-sensor"):
+            parse_sensor_address(bad)
