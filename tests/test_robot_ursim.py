@@ -273,3 +273,30 @@ def test_reproduce_with_the_emulators_interaction_hand(tmp_path):
     run = read_run_dir(tmp_path / "run")
     entered = run.events[(run.events["kind"] == "transition") & (run.events["to_subtask"] == 3)]
     assert len(entered) >= 1, run.events.to_string()
+
+
+def test_ctrl_c_stops_the_arm_before_the_command_exits(tmp_path):
+    em = Emulator(tmp_path, *_nominal_start())
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "posedyn_cli", "reproduce", "--pipeline", str(PIPELINE),
+         "--demo", str(DEMO), "--planner", "offline", "--scenario", "nominal",
+         "-o", str(tmp_path / "run"), "--robot", em.host, "--yes", "--max-overrun", "10"],
+        cwd=REPO, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        assert proc.stderr is not None
+        end, seen = time.monotonic() + 120, ""
+        while time.monotonic() < end and "limits:" not in seen:
+            seen += proc.stderr.readline()
+        time.sleep(4.0)  # the approach and the touch-down done, the task running
+        proc.send_signal(signal.SIGINT)
+        rest = proc.communicate(timeout=60)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        stats = em.stop()
+    assert proc.returncode == 130, seen + rest
+    assert "posedyn: interrupted" in rest
+    assert stats["commands"].get("SERVO_STOP", 0) == 1  # the arm was stopped
+    assert stats["motion_commands"] > 50
+    assert not (tmp_path / "run").exists()
