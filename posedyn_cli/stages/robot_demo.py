@@ -270,8 +270,7 @@ def _open(
         max_overrun=options.max_overrun,
     )
     try:
-        if not options.dry_run:
-            robot.set_tool(options.payload)
+        robot.set_tool(options.payload)  # settings, not motion: a dry run reads the tip too
     except RobotStopError as exc:
         raise DataError(f"--robot {options.host}: {exc}") from None
     return _Session(robot, outer)

@@ -288,8 +288,7 @@ def reproduce_on_robot(
             max_overrun=options.max_overrun,
         )
         try:
-            if not options.dry_run:
-                robot.set_tool(options.payload)
+            robot.set_tool(options.payload)  # settings, not motion: a dry run reads the tip too
             here = robot.read()
         except RobotStopError as exc:
             raise DataError(f"--robot {options.host}: {exc}") from None
