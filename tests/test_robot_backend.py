@@ -361,6 +361,15 @@ def test_stage_ctrl_c_stops_the_arm_and_writes_nothing(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
+def test_stage_refuses_an_arm_far_from_its_task(tmp_path):
+    arm = _demo_arm()
+    arm.p = arm.p + np.array([0.0, 0.0, 0.35])
+    arm.p_prev = arm.p.copy()
+    with pytest.raises(DataError, match="from the approach pose"):
+        _stage(arm, tmp_path / "run", confirm=lambda plan: True)
+    assert arm.motions() == 0
+
+
 def test_stage_unreachable_robot_is_one_line(tmp_path):
     from posedyn_cli.stages.robot_run import RobotOptions, reproduce_on_robot
 

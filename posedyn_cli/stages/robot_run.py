@@ -9,7 +9,8 @@ interactions, if it has any, are left to whoever holds the handle (a person, or 
 1. read the files (pipeline, demo, model), build the planner and compile its kernels and the
    controllers' (no compile inside the periods);
 2. connect (:func:`posedyn_cli.robot.client.connect`), set the TCP to the tool tip and the
-   payload, read the arm; the plan is printed: where the tip is, the approach pose
+   payload, read the arm (refused farther than ``MAX_APPROACH_DISTANCE`` from the
+   approach pose); the plan is printed: where the tip is, the approach pose
    ``approach_height`` back from the start along the tool axis, the start;
 3. a dry run stops here and streams ``dry_run_time`` s of the task's commands from where
    the arm stands, checked and logged, none sent; otherwise nothing moves until
@@ -60,7 +61,11 @@ from posedyn_cli.task.hand import make_hand
 from posedyn_cli.task.scenario import start_pose
 from posedyn_cli.task.setup import simulated_cell, task_settings_of
 
-__all__ = ["RobotOptions", "RobotRunResult", "reproduce_on_robot"]
+__all__ = ["MAX_APPROACH_DISTANCE", "RobotOptions", "RobotRunResult", "reproduce_on_robot"]
+
+#: The farthest the tip may stand from the approach pose at connection, m: posedyn moves
+#: the arm only near its task (the straight move there stays inside the workspace box).
+MAX_APPROACH_DISTANCE = 0.3
 
 
 @dataclass(frozen=True)
@@ -293,7 +298,14 @@ def reproduce_on_robot(
         except RobotStopError as exc:
             raise DataError(f"--robot {options.host}: {exc}") from None
         # the arm's pose at connection is inside the box: a straight move from it to the
-        # approach pose stays inside
+        # approach pose stays inside; a pose far away would make the box meaningless
+        away = float(np.linalg.norm(approach_p - here.position))
+        if away > MAX_APPROACH_DISTANCE:
+            raise DataError(
+                f"--robot {options.host}: the tip is {away:.3f} m from the approach pose "
+                f"{_fmt(approach_p)} m, more than {MAX_APPROACH_DISTANCE:g} m: bring the arm "
+                "near the task's start first (freedrive on the pendant)"
+            )
         robot.limits = _limits(task, trajectory, [start_p, approach_p, here.position], options)
         _tell_plan(tell, robot, here.position, approach_p, start_p, in_contact, options, task)
         if scripted.specs:
