@@ -36,8 +36,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
-from posedyn_cli.io.run_dir import read_run_dir
+from posedyn_cli.io.run_dir import RunDir, read_run_dir
 from posedyn_cli.robot.client import connect
 from posedyn_cli.robot.ur_robot import ServoSettings
 from posedyn_cli.stages.robot_run import RobotOptions, reproduce_on_robot
@@ -106,6 +107,12 @@ def measure(
     return json.loads(stats.read_text()), res.run_dir
 
 
+def _table(run: RunDir) -> pd.DataFrame:
+    if run.run is None:
+        raise SystemExit(f"{run.path}: no run.parquet")
+    return run.run.data
+
+
 def _row(values: np.ndarray) -> str:
     v = 1e3 * values
     return " | ".join(f"{x:.3f}" for x in (np.median(v), *np.percentile(v, [95, 99]), v.max()))
@@ -132,7 +139,7 @@ def main() -> None:
     print("| period | part | median (ms) | p95 (ms) | p99 (ms) | max (ms) |")
     print("|---:|---|---:|---:|---:|---:|")
     for period, _, run in runs:
-        df = run.run.data.iloc[:-1]  # the last row has no command after it
+        df = _table(run).iloc[:-1]  # the last row has no command after it
         for name, col in PARTS:
             print(f"| {1e3 * period:g} ms | {name} | {_row(df[col].to_numpy(float))} |")
     print()
@@ -150,7 +157,7 @@ def main() -> None:
         rt = run.metrics.get("real_time_factor")
         sent = run.metrics["extra"]["robot"]["motion_commands"]
         print(
-            f"{1e3 * period:g} ms: {len(run.run.data)} periods, {sent} "
+            f"{1e3 * period:g} ms: {len(_table(run))} periods, {sent} "
             f"motion commands; emulator overruns {summary.get('overruns')}, slip "
             f"{summary.get('slip_ms')} ms, real-time factor of the run {rt:.2f}"
         )
