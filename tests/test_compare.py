@@ -573,6 +573,60 @@ def test_golden_rare_stop_not_drawn_checks_the_share_not_the_time(tmp_path: Path
     assert res.exit_code == 1 and "aborted_share" in res.output
 
 
+def test_golden_metric_of_some_runs_only_is_noted_when_a_short_check_has_none(
+    tmp_path: Path,
+) -> None:
+    # 1 of 10 golden runs saw an interaction and has a resume distance; a 2-run check whose
+    # runs saw none cannot measure it: noted, not failed. Absent where every golden run had
+    # it, it still fails.
+    def resumed(d: float) -> dict[str, object]:
+        return {"n_interactions": 1, "resume_distances_m": [d], "resume_distance_max_m": d}
+
+    none: dict[str, object] = {"n_interactions": 0, "resume_distances_m": []}
+    made = [
+        make_run_dir(
+            tmp_path / f"m{i}",
+            "ds",
+            "free-start",
+            seed=i,
+            overrides=resumed(0.004) if i == 3 else none,
+        )
+        for i in range(10)
+    ]
+    golden = tmp_path / "g.toml"
+    res = invoke(
+        "compare", *map(str, made), "-o", str(tmp_path / "c.md"), "--write-golden", str(golden)
+    )
+    assert res.exit_code == 0, res.output
+    fresh = [
+        make_run_dir(tmp_path / f"f{i}", "ds", "free-start", seed=i, overrides=none)
+        for i in range(2)
+    ]
+    res = invoke("compare", *map(str, fresh), "-o", str(tmp_path / "c.md"), "--golden", str(golden))
+    assert res.exit_code == 0, res.output
+    assert (
+        "resume_distance_mm not measured in these runs (the golden file has it from 1 of its 10"
+        in res.output
+    )
+    always = [
+        make_run_dir(tmp_path / f"a{i}", "ds", "free-start", seed=i, overrides=resumed(0.004))
+        for i in range(10)
+    ]
+    golden2 = tmp_path / "g2.toml"
+    res = invoke(
+        "compare", *map(str, always), "-o", str(tmp_path / "c.md"), "--write-golden", str(golden2)
+    )
+    assert res.exit_code == 0, res.output
+    res = invoke(
+        "compare", *map(str, fresh), "-o", str(tmp_path / "c.md"), "--golden", str(golden2)
+    )
+    assert (
+        res.exit_code == 1
+        and "resume_distance_mm" in res.output
+        and "no value measured" in res.output
+    )
+
+
 def test_golden_row_that_often_stops_all_stopped_checks_the_share(tmp_path: Path) -> None:
     # 5 of 10 runs stopped when the golden file was made; a 2-run check in which both stop
     # has no completed run to measure: its metrics are noted, the aborted share is checked

@@ -388,6 +388,16 @@ def check_golden(
                 # stops are expected is the aborted share's check
                 unmeasured.append(name)
                 continue
+            share = expected_share.mean if expected_share is not None else 0.0
+            usable = math.nan if g.runs is None else g.runs * (1.0 - share)
+            if name not in (ABORTED_KEY, ABORT_TIME_KEY) and stat.n == 0 and e.n < usable - 0.5:
+                # a metric the golden runs had only some of the time (a resume distance
+                # needs an interaction and a recontact): a short CI sample may hold none
+                report.notes.append(
+                    f"{g.planner}/{g.scenario}: {name} not measured in these runs (the golden "
+                    f"file has it from {e.n} of its {usable:.0f} usable runs): not checked"
+                )
+                continue
             # the aborted share is over every run of the row, the others over its usable runs
             report.checks.append(
                 GoldenCheck(
