@@ -129,6 +129,52 @@ def _apply_map(z: np.ndarray, c: np.ndarray, v: np.ndarray, rho: float) -> None:
 
 
 @njit_cached
+def _choose_bump(
+    points: np.ndarray,
+    c: np.ndarray,
+    e: np.ndarray,
+    worst: int,
+    worst_e: float,
+    beta: float,
+    bound: float,
+    rho_fraction: float,
+    n_scan: int,
+    n_golden: int,
+    d2: np.ndarray,
+    ev: np.ndarray,
+    ev_b: np.ndarray,
+) -> tuple[float, float, bool]:
+    """The step factor ``b`` and width ``rho`` of one greedy map centred at ``c`` that moves
+    the worst-matched sample by ``b e[worst]``, and whether any lowers the total error.
+
+    Fills ``d2`` (squared distances of ``points`` to ``c``) and ``ev`` (each error's dot
+    product with the worst one). When no admissible width lowers the total error (the bound
+    forces a bump wide enough to drag dense, well-matched neighbours along), the step is
+    halved: a shorter step admits a narrower bump. Shared by the position maps here and the
+    orientation maps of :mod:`posedyn_cli.learning.rotation_maps`.
+    """
+    n = points.shape[0]
+    for i in range(n):
+        q0 = points[i, 0] - c[0]
+        q1 = points[i, 1] - c[1]
+        q2 = points[i, 2] - c[2]
+        d2[i] = q0 * q0 + q1 * q1 + q2 * q2
+        ev[i] = e[i, 0] * e[worst, 0] + e[i, 1] * e[worst, 1] + e[i, 2] * e[worst, 2]
+    b = beta
+    rho = 0.0
+    for _ in range(16):
+        vn2 = b * b * worst_e
+        rho_max = rho_fraction * bound / math.sqrt(vn2)
+        for i in range(n):
+            ev_b[i] = b * ev[i]
+        rho, f_best = _search_rho(d2, ev_b, vn2, rho_max, n_scan, n_golden)
+        if f_best < 0.0:
+            return b, rho, True
+        b *= 0.5
+    return b, rho, False
+
+
+@njit_cached
 def _fit_kernel(
     src: np.ndarray,
     tgt: np.ndarray,
@@ -169,28 +215,10 @@ def _fit_kernel(
         if worst_e <= tol2:
             break
         c = z[worst].copy()
-        for i in range(n):
-            q0 = z[i, 0] - c[0]
-            q1 = z[i, 1] - c[1]
-            q2 = z[i, 2] - c[2]
-            d2[i] = q0 * q0 + q1 * q1 + q2 * q2
-            ev[i] = e[i, 0] * e[worst, 0] + e[i, 1] * e[worst, 1] + e[i, 2] * e[worst, 2]
-        # v = b (y - z) with b = beta; when no admissible width lowers the total error (the
-        # bound forces a bump wide enough to drag dense, well-matched neighbours along), halve
-        # the step: a shorter v admits a narrower bump. Stop when nothing helps.
-        b = beta
-        rho = 0.0
-        improved = False
-        for _ in range(16):
-            vn2 = b * b * worst_e
-            rho_max = rho_fraction * bound / math.sqrt(vn2)
-            for i in range(n):
-                ev_b[i] = b * ev[i]
-            rho, f_best = _search_rho(d2, ev_b, vn2, rho_max, n_scan, n_golden)
-            if f_best < 0.0:
-                improved = True
-                break
-            b *= 0.5
+        # v = b (y - z), b = beta halved until some width helps; stop when nothing helps
+        b, rho, improved = _choose_bump(
+            z, c, e, worst, worst_e, beta, bound, rho_fraction, n_scan, n_golden, d2, ev, ev_b
+        )
         if not improved:
             break
         v = b * e[worst]

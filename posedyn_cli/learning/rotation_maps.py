@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from posedyn_cli.geometry.quaternion_jit import qmul
-from posedyn_cli.learning.diffeo import RHO_V_BOUND, _search_rho, match_indices
+from posedyn_cli.learning.diffeo import RHO_V_BOUND, _choose_bump, match_indices
 from posedyn_cli.learning.diffeo_jit import njit_cached
 from posedyn_cli.learning.pose_ds_step import q_from_rotvec, qconj, rotation_point, rotvec_of
 from posedyn_cli.learning.settings import FitSettings
@@ -91,25 +91,9 @@ def _fit_rotation_kernel(
         if worst_e <= tol2:
             break
         c = src[worst].copy()
-        for i in range(n):
-            q0 = src[i, 0] - c[0]
-            q1 = src[i, 1] - c[1]
-            q2 = src[i, 2] - c[2]
-            d2[i] = q0 * q0 + q1 * q1 + q2 * q2
-            ev[i] = e[i, 0] * e[worst, 0] + e[i, 1] * e[worst, 1] + e[i, 2] * e[worst, 2]
-        b = beta
-        rho = 0.0
-        improved = False
-        for _ in range(16):
-            un2 = b * b * worst_e
-            rho_max = rho_fraction * bound / math.sqrt(un2)
-            for i in range(n):
-                ev_b[i] = b * ev[i]
-            rho, f_best = _search_rho(d2, ev_b, un2, rho_max, n_scan, n_golden)
-            if f_best < 0.0:
-                improved = True
-                break
-            b *= 0.5
+        b, rho, improved = _choose_bump(
+            src, c, e, worst, worst_e, beta, bound, rho_fraction, n_scan, n_golden, d2, ev, ev_b
+        )
         if not improved:
             break
         u0 = b * e[worst, 0]
